@@ -1,0 +1,419 @@
+"""The ``crop_row`` dm_control domain: a skid-steer-sized robot driving between rows of plants.
+
+Written like ``dm_control.suite`` domains: a ``SUITE`` of task factories, a :class:`Physics` with named
+quantities, and a small :class:`CropRow` task (reward, termination, observations). The MJCF comes from
+:func:`~lecrop_torchrl.envs.crop_row_mjcf.build_mjcf` for the scenario's stage and terrain.
+
+Control runs at 20 Hz. Actions ``a`` in [-1, 1]^2 map to ``v`` in [0.1, 1.0] m/s and ``omega`` in
+[-0.9, 0.9] rad/s and are smoothed by the paper's filter ``a~_t = 0.3 a_t + 0.7 a~_{t-1}`` before the wheel
+velocity actuators receive them.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_env import specs
+
+from lecrop_torchrl.envs.crop_row_mjcf import PARKED_Z, ROBOT, RobotSpec, build_mjcf, slot_counts
+from lecrop_torchrl.envs.field import TERRAIN_RESOLUTION, Field, generate_field, terrain_extent, terrain_heights
+from lecrop_torchrl.envs.lidar import Lidar
+from lecrop_torchrl.envs.scenario import Scenario, load_scenario
+from lecrop_torchrl.perception.keypoints import row_keypoints
+
+SUITE = containers.TaggedTasks()
+TASKS_DIR = Path(__file__).resolve().parents[3] / "tasks"
+
+CONTROL_TIMESTEP = 0.05  # 20 Hz
+V_RANGE = (0.1, 1.0)  # m/s
+OMEGA_RANGE = (-0.9, 0.9)  # rad/s
+FILTER_NEW = 0.3  # a~_t = 0.3 a_t + 0.7 a~_{t-1}
+COLLISION_KINDS = ("none", "plant", "lane")
+SLIP_COMPENSATION = 1.2  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
+STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardWeights:
+    """The paper's logistic-gated reward: lambda, alpha, beta, gamma (CARL protocol)."""
+
+    lam: float = 10.0
+    alpha: float = 1.2
+    beta: float = 0.6
+    gamma: float = 30.0
+
+
+def scale_action(a: np.ndarray) -> np.ndarray:
+    """Normalised [-1, 1]^2 action -> physical (v, omega)."""
+    a = np.clip(np.asarray(a, float), -1.0, 1.0)
+    v = V_RANGE[0] + (a[..., 0] + 1.0) * 0.5 * (V_RANGE[1] - V_RANGE[0])
+    w = OMEGA_RANGE[0] + (a[..., 1] + 1.0) * 0.5 * (OMEGA_RANGE[1] - OMEGA_RANGE[0])
+    return np.stack([v, w], axis=-1)
+
+
+def unscale_action(cmd: np.ndarray) -> np.ndarray:
+    """Physical (v, omega) -> normalised [-1, 1]^2 action (inverse of :func:`scale_action`)."""
+    cmd = np.asarray(cmd, float)
+    a0 = 2.0 * (cmd[..., 0] - V_RANGE[0]) / (V_RANGE[1] - V_RANGE[0]) - 1.0
+    a1 = 2.0 * (cmd[..., 1] - OMEGA_RANGE[0]) / (OMEGA_RANGE[1] - OMEGA_RANGE[0]) - 1.0
+    return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
+
+
+def paper_reward(cmd: np.ndarray, prev_cmd: np.ndarray, collided: bool, v_target: float,
+                 w: RewardWeights = RewardWeights()) -> float:
+    """r = exp(r_task) / (1 + exp(p_stab + p_col)) on the filtered commands (v, omega)."""
+    v, om = cmd
+    r_task = -w.lam * (v - v_target) ** 2
+    p_stab = w.alpha * om**2 + w.beta * (abs(v - prev_cmd[0]) + abs(om - prev_cmd[1]))
+    p_col = w.gamma * float(collided)
+    return float(math.exp(r_task) / (1.0 + math.exp(p_stab + p_col)))
+
+
+class Physics(dm_mujoco.Physics):
+    """Crop-row physics with named quantities relative to the lane being driven."""
+
+    lane_y: float = 0.0
+    direction: float = 1.0  # +1 drives along +x, -1 along -x
+    row_length: float = 1.0
+
+    def set_lane(self, lane_y: float, direction: float, row_length: float):
+        self.lane_y, self.direction, self.row_length = float(lane_y), float(direction), float(row_length)
+
+    def robot_pose(self) -> np.ndarray:
+        """World (x, y, yaw) of the robot body."""
+        q = self.data.qpos  # the robot's free joint is the first joint (qpos[0:7], qvel[0:6])
+        x, y, w, qx, qy, qz = q[0], q[1], q[3], q[4], q[5], q[6]
+        return np.array([x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))])
+
+    def roll_pitch(self) -> np.ndarray:
+        """Body roll and pitch (rad)."""
+        w, x, y, z = self.data.qpos[3:7]
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x**2 + y**2))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        return np.array([roll, pitch])
+
+    def lateral_offset(self) -> float:
+        """Signed distance of the body centre from the lane centre line, + to the robot's left."""
+        return self.direction * (self.robot_pose()[1] - self.lane_y)
+
+    def heading_error(self) -> float:
+        """Yaw relative to the travel direction, + counter-clockwise, wrapped to (-pi, pi]."""
+        yaw = self.robot_pose()[2] - (0.0 if self.direction > 0 else math.pi)
+        return math.atan2(math.sin(yaw), math.cos(yaw))
+
+    def along_row(self) -> float:
+        """Distance along the row from the start end in the travel direction (m)."""
+        x = self.robot_pose()[0]
+        return x if self.direction > 0 else self.row_length - x
+
+    def body_velocity(self) -> np.ndarray:
+        """Forward speed (m/s) and yaw rate (rad/s) of the body."""
+        vel = self.data.qvel
+        yaw = self.robot_pose()[2]
+        return np.array([vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw), vel[5]])
+
+    def set_wheel_command(self, v: float, omega: float, robot: RobotSpec = ROBOT):
+        """Differential-drive wheel speeds (rad/s) for a unicycle command."""
+        half = SLIP_COMPENSATION * omega * robot.track / 2
+        self.data.ctrl[:] = [(v - half) / robot.wheel_radius, (v + half) / robot.wheel_radius]
+
+    def wheel_saturation(self) -> np.ndarray:
+        """|actuator force| / force limit per wheel, in [0, 1]."""
+        lim = np.abs(self.model.actuator_forcerange[:, 1])
+        return np.abs(self.data.actuator_force) / lim
+
+    def plant_contact(self, plant_geoms: tuple[int, int]) -> bool:
+        """Whether any active contact involves a plant slot geom (ids in [lo, hi))."""
+        n = self.data.ncon
+        if n == 0:
+            return False
+        g = np.stack([self.data.contact.geom1[:n], self.data.contact.geom2[:n]])
+        lo, hi = plant_geoms
+        return bool(np.any((g >= lo) & (g < hi)))
+
+    def camera_pose_lane(self) -> tuple[np.ndarray, np.ndarray]:
+        """Front-camera centre and rotation (columns: right, down, forward) in the *lane* frame."""
+        pos = self.named.data.cam_xpos["front"].copy()
+        mat = self.named.data.cam_xmat["front"].reshape(3, 3)
+        # MuJoCo camera axes: x right, y up, -z forward -> right, down, forward.
+        rot_w = np.stack([mat[:, 0], -mat[:, 1], -mat[:, 2]], axis=1)
+        d = self.direction
+        to_lane = np.diag([d, d, 1.0])  # reverse driving mirrors x and y
+        origin = np.array([0.0 if d > 0 else self.row_length, self.lane_y, 0.0])
+        return to_lane @ (pos - origin), to_lane @ rot_w
+
+
+class PlantStreamer:
+    """Keeps the plant and leaf geom slots filled with the field's plants near the robot."""
+
+    def __init__(self, physics: Physics, n_plants: int, n_leaves: int):
+        model = physics.model
+        self.plant_ids = np.array([model.name2id(f"plant_{i}", "geom") for i in range(n_plants)])
+        self.leaf_ids = np.array([model.name2id(f"leaf_{i}", "geom") for i in range(n_leaves)], dtype=int)
+        self.plant_range = (int(self.plant_ids.min()), int(self.plant_ids.max()) + 1) if n_plants else (0, 0)
+        self.field: Field | None = None
+        self.window: tuple[float, float] | None = None
+
+    def set_field(self, field: Field):
+        self.field, self.window = field, None
+
+    def update(self, physics: Physics, x: float, direction: float, force: bool = False):
+        """Fill the slots with plants whose x lies in the window around world ``x`` (quantised to 1 m)."""
+        ahead, behind = (STREAM_AHEAD, STREAM_BEHIND) if direction > 0 else (STREAM_BEHIND, STREAM_AHEAD)
+        x0 = math.floor(x) - behind
+        window = (x0, x0 + behind + ahead + 1.0)
+        if window == self.window and not force:
+            return
+        self.window = window
+        f, model = self.field, physics.model
+        sel = np.nonzero((f.x >= window[0]) & (f.x <= window[1]))[0][: len(self.plant_ids)]
+        n = len(sel)
+        ids = self.plant_ids
+        model.geom_pos[ids, 2] = PARKED_Z
+        model.geom_pos[ids[:n], 0] = f.x[sel]
+        model.geom_pos[ids[:n], 1] = f.y[sel]
+        model.geom_pos[ids[:n], 2] = f.height[sel] / 2
+        model.geom_size[ids[:n], 0] = f.radius[sel]
+        model.geom_size[ids[:n], 1] = f.height[sel] / 2
+        model.geom_rbound[ids[:n]] = np.hypot(f.radius[sel], f.height[sel] / 2)
+        model.geom_aabb[ids[:n], 3:] = np.stack([f.radius[sel], f.radius[sel], f.height[sel] / 2], 1)
+        model.geom_rgba[ids[:n]] = f.rgba[sel]
+        if len(self.leaf_ids):
+            leaves = np.nonzero(np.isin(f.leaf_plant, sel))[0][: len(self.leaf_ids)]
+            self._place_leaves(model, leaves)
+
+    def _place_leaves(self, model, leaves: np.ndarray):
+        f, ids, m = self.field, self.leaf_ids, len(leaves)
+        model.geom_pos[ids, 2] = PARKED_Z
+        plant = f.leaf_plant[leaves]
+        yaw, length = f.leaf_yaw[leaves], f.leaf_length[leaves]
+        model.geom_pos[ids[:m], 0] = f.x[plant] + np.cos(yaw) * length / 2
+        model.geom_pos[ids[:m], 1] = f.y[plant] + np.sin(yaw) * length / 2
+        model.geom_pos[ids[:m], 2] = f.leaf_z[leaves]
+        model.geom_size[ids[:m], 0] = length / 2
+        model.geom_size[ids[:m], 1] = np.where(f.leaf_occludes[leaves], 0.06, 0.03)
+        model.geom_rbound[ids[:m]] = length / 2 + 0.06
+        droop = 0.25  # leaves bend down a little
+        quat = np.stack([np.cos(yaw / 2) * np.cos(droop / 2), -np.sin(yaw / 2) * np.sin(droop / 2),
+                         np.cos(yaw / 2) * np.sin(droop / 2), np.sin(yaw / 2) * np.cos(droop / 2)], 1)
+        model.geom_quat[ids[:m]] = quat
+        model.geom_rgba[ids[:m]] = f.leaf_rgba[leaves]
+
+
+class CropRow(base.Task):
+    """Drive along the lane at ``v_target`` without touching plants or leaving the lane.
+
+    ``spawn_x`` (metres along the row, set before a reset) restarts the robot at the lane centre there,
+    heading along the row, keeping the field: the paper's reset after a collision.
+    """
+
+    def __init__(self, scenario: Scenario, *, lane: int | None = None, direction: int = 1, v_target: float = 0.9,
+                 reward_weights: RewardWeights = RewardWeights(), grace_steps: int = 10,
+                 max_distance: float = 120.0, lidar: bool = False, random=None):
+        super().__init__(random=random)
+        if direction not in (1, -1):
+            raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+        self.scenario = scenario
+        self.lane = scenario.start_lane if lane is None else int(lane)
+        if not 0 <= self.lane < scenario.num_rows - 1:
+            raise ValueError(f"lane {self.lane} outside [0, {scenario.num_rows - 2}] for {scenario.source}")
+        self.direction = direction
+        self.v_target = v_target
+        self.weights = reward_weights
+        self.grace_steps = grace_steps
+        self.max_distance = max_distance
+        self.use_lidar = lidar
+        lo, hi = self.lane - 1, self.lane + 2  # the lane's rows and the next row out on each side
+        self.rows = range(max(lo, 0), min(hi, scenario.num_rows - 1) + 1)
+        self.field: Field | None = None
+        self.spawn_x: float | None = None
+        self._streamer: PlantStreamer | None = None
+        self._lidar: Lidar | None = None
+
+    # -- episode ---------------------------------------------------------------------------------------------
+    def attach(self, physics: Physics, n_plants: int, n_leaves: int):
+        """Bind the geom slots of ``physics`` (called once by :func:`make_environment`)."""
+        self._streamer = PlantStreamer(physics, n_plants, n_leaves)
+        self._lidar = Lidar(physics) if self.use_lidar else None
+        s = self.scenario
+        self._heights = terrain_heights(s)
+        self._extent = terrain_extent(s)
+
+    def initialize_episode(self, physics: Physics):
+        s = self.scenario
+        if self.field is None or s.randomize:
+            seed = int(self.random.randint(0, 2**31 - 1))
+            self.field = generate_field(s, np.random.default_rng(seed), self.rows)
+            self._streamer.set_field(self.field)
+        physics.set_lane(s.lane_center(self.lane), self.direction, s.row_length)
+        if self.spawn_x is None:
+            along = 0.3
+            offset = self.random.uniform(*s.start["offset"])
+            heading = math.radians(self.random.uniform(*s.start["heading"]))
+        else:
+            along, offset, heading = float(np.clip(self.spawn_x, 0.0, s.row_length)), 0.0, 0.0
+        self.spawn_x = None
+        d = self.direction
+        x = along if d > 0 else s.row_length - along
+        y = s.lane_center(self.lane) + d * offset
+        yaw = heading + (0.0 if d > 0 else math.pi)
+        z = self.ground_height(x, y) + ROBOT.body_z + 0.005
+        physics.named.data.qpos["robot"] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+        physics.named.data.qvel["robot"] = 0.0
+        self._streamer.update(physics, x, d, force=True)
+        self.start_along = along
+        self.steps = 0
+        self.cmd = np.array([V_RANGE[0], 0.0])  # filtered command: at rest, no turn
+        self.prev_cmd = self.cmd.copy()
+        self.collision_kind = 0
+
+    def ground_height(self, x: float, y: float) -> float:
+        """Terrain height (m) under world (x, y), bilinear in the height map."""
+        h = self._heights
+        if not h.any():
+            return 0.0
+        x0, _, y0, _ = self._extent
+        fx, fy = (x - x0) / TERRAIN_RESOLUTION, (y - y0) / TERRAIN_RESOLUTION
+        i, j = int(np.clip(fy, 0, h.shape[0] - 2)), int(np.clip(fx, 0, h.shape[1] - 2))
+        ty, tx = np.clip(fy - i, 0, 1), np.clip(fx - j, 0, 1)
+        return float((1 - ty) * ((1 - tx) * h[i, j] + tx * h[i, j + 1]) + ty * ((1 - tx) * h[i + 1, j] + tx * h[i + 1, j + 1]))
+
+    # -- control ---------------------------------------------------------------------------------------------
+    def action_spec(self, physics):
+        return specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="action")
+
+    def before_step(self, action, physics: Physics):
+        self.prev_cmd = self.cmd
+        self.cmd = FILTER_NEW * scale_action(action) + (1.0 - FILTER_NEW) * self.cmd
+        physics.set_wheel_command(*self.cmd)
+
+    def after_step(self, physics: Physics):
+        self.steps += 1
+        x = physics.robot_pose()[0]
+        self._streamer.update(physics, x, self.direction)
+        self.collision_kind = 0
+        if self.steps > self.grace_steps:
+            if physics.plant_contact(self._streamer.plant_range):
+                self.collision_kind = 1
+            elif abs(physics.lateral_offset()) > self.scenario.row_spacing / 2:
+                self.collision_kind = 2
+
+    def get_reward(self, physics):
+        return paper_reward(self.cmd, self.prev_cmd, self.collision_kind > 0, self.v_target, self.weights)
+
+    def get_termination(self, physics: Physics):
+        if self.collision_kind:
+            return 0.0
+        along = physics.along_row()
+        if along >= self.scenario.row_length - 0.3 or along - self.start_along >= self.max_distance:
+            return 1.0
+        return None
+
+    # -- observations ----------------------------------------------------------------------------------------
+    def get_observation(self, physics: Physics):
+        s, d = self.scenario, self.direction
+        pose = physics.robot_pose()
+        along = physics.along_row()
+        left_row, right_row = (self.lane + 1, self.lane) if d > 0 else (self.lane, self.lane + 1)
+        cam_pos, cam_rot = physics.camera_pose_lane()
+        half = s.row_spacing / 2
+        kps = row_keypoints(cam_pos, cam_rot, np.array([half, -half, 3 * half, -3 * half]), ROBOT.camera)
+        cam_along = along + ROBOT.camera.mount_x
+        obs = collections.OrderedDict()
+        obs["prev_action"] = unscale_action(self.cmd)
+        obs["offset"] = physics.lateral_offset()
+        obs["heading_error"] = physics.heading_error()
+        obs["x_along_row"] = along
+        obs["roll_pitch"] = physics.roll_pitch()
+        obs["pose"] = pose
+        obs["velocity"] = physics.body_velocity()
+        obs["command"] = self.cmd.copy()
+        obs["keypoints"] = kps[:3]
+        obs["outer_keypoints"] = kps[3:]
+        obs["visibility"] = self._visibility(cam_along, left_row, right_row)
+        obs["occlusion"] = self._occlusion(cam_along, left_row, right_row)
+        obs["in_gap"] = np.array([self.field.in_gap(r, self._world_x(along)) for r in (left_row, right_row)])
+        obs["collision_kind"] = self.collision_kind
+        obs["wheel_saturation"] = physics.wheel_saturation()
+        sensors = physics.data.sensordata  # gyro(3), accelerometer(3), orientation(4), wheel speeds(2)
+        obs["gyro"] = sensors[0:3].copy()
+        obs["accelerometer"] = sensors[3:6].copy()
+        obs["orientation"] = sensors[6:10].copy()
+        obs["wheel_speed"] = sensors[10:12].copy()
+        obs["noise_seed"] = int(self.random.randint(0, 2**31 - 1))
+        if self._lidar is not None:
+            obs["lidar"] = self._lidar.scan(physics)
+        return obs
+
+    def _world_x(self, along: float) -> float:
+        return along if self.direction > 0 else self.scenario.row_length - along
+
+    def _visibility(self, cam_along: float, left_row: int, right_row: int) -> np.ndarray:
+        """Fraction of expected plants present: rows in the near field (0.3-3 m), VP in the far field (3-10 m)."""
+        s, f = self.scenario, self.field
+
+        def frac(row, a0, a1):
+            lo, hi = sorted((self._world_x(cam_along + a0), self._world_x(cam_along + a1)))
+            a1c = min(cam_along + a1, s.row_length) - max(cam_along + a0, 0.0)
+            expected = max(a1c, 0.0) / s.plant_spacing
+            return min(f.plants_present(row, lo, hi) / expected, 1.0) if expected > 0.5 else 0.0
+
+        left, right = frac(left_row, 0.3, 3.0), frac(right_row, 0.3, 3.0)
+        vp = 0.5 * (frac(left_row, 3.0, 10.0) + frac(right_row, 3.0, 10.0))
+        return np.array([max(vp, 0.5 * (left + right)), left, right])
+
+    def _occlusion(self, cam_along: float, left_row: int, right_row: int) -> float:
+        """How much leaves cover the camera's near view: 1 - exp(-covered length / 0.4 m)."""
+        f = self.field
+        if not f.leaf_occludes.any():
+            return 0.0
+        lo, hi = sorted((self._world_x(cam_along), self._world_x(cam_along + 1.2)))
+        plant = f.leaf_plant
+        near = f.leaf_occludes & (f.x[plant] >= lo) & (f.x[plant] <= hi) & np.isin(f.row[plant], (left_row, right_row))
+        return float(1.0 - math.exp(-f.leaf_length[near].sum() / 0.4))
+
+
+def make_environment(scenario: Scenario | str | Path, *, lane: int | None = None, direction: int = 1,
+                     max_steps: int | None = 500, v_target: float = 0.9, grace_steps: int = 10,
+                     max_distance: float = 120.0, lidar: bool = False, seed: int | None = None,
+                     reward_weights: RewardWeights = RewardWeights()) -> control.Environment:
+    """A dm_control ``Environment`` for a scenario (a :class:`Scenario` or a YAML path)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    task = CropRow(scenario, lane=lane, direction=direction, v_target=v_target, reward_weights=reward_weights,
+                   grace_steps=grace_steps, max_distance=max_distance, lidar=lidar,
+                   random=np.random.RandomState(scenario.seed if seed is None else seed))
+    n_plants, n_leaves = slot_counts(scenario, STREAM_BEHIND + STREAM_AHEAD + 2.0, len(task.rows))
+    xml = build_mjcf(scenario, terrain_heights(scenario), n_plants, n_leaves)
+    physics = Physics.from_xml_string(xml)
+    task.attach(physics, n_plants, n_leaves)
+    time_limit = float("inf") if max_steps is None else max_steps * CONTROL_TIMESTEP
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=CONTROL_TIMESTEP)
+
+
+def _suite_task(name: str):
+    def factory(time_limit=None, random=None, environment_kwargs=None):
+        kwargs = dict(environment_kwargs or {})
+        if time_limit is not None:
+            kwargs["max_steps"] = int(round(time_limit / CONTROL_TIMESTEP))
+        if isinstance(random, int):
+            kwargs["seed"] = random
+        return make_environment(TASKS_DIR / f"{name}.yaml", **kwargs)
+
+    factory.__name__ = name
+    factory.__doc__ = f"The ``{name}`` scenario of ``tasks/{name}.yaml``."
+    return factory
+
+
+for _name, _tags in (("train_cylinders", ("benchmarking",)), ("field_flowering", ()), ("field_harvested", ()),
+                     ("gap_row", ())):
+    SUITE.add(*_tags)(_suite_task(_name))

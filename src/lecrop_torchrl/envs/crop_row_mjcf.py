@@ -1,0 +1,168 @@
+"""MJCF builder of the ``crop_row`` domain: ground, a TerraSentia-sized skid-steer robot and plant geom slots.
+
+The robot (0.54 m x 0.32 m, 13 kg) is a free body with two driven wheel hinges (velocity actuators with force
+limits, so wheel slip, saturation and terrain act physically) and two frictionless support casters: a
+differential-drive layout in the TerraSentia footprint. A four-wheel skid-steer layout was tried first; under
+MuJoCo's soft Coulomb contacts its lateral tyre scrub held the yaw rate to 0.03-0.2 rad/s for 0.9 commanded
+(see docs/design.md), so it could not follow the unicycle commands the paper's policy emits. The plants are a fixed pool of static
+world geoms ("slots") that :class:`~lecrop_torchrl.envs.crop_row.PlantStreamer` moves to the plants near the
+robot. Contact bits: ground=1, wheels=2, chassis=4, plants=8; wheels touch only the ground and the chassis
+box is what touches plants, so a plant contact is a body contact.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lecrop_torchrl.envs.field import LEAVES_PER_PLANT, terrain_extent
+from lecrop_torchrl.envs.scenario import Scenario
+from lecrop_torchrl.perception.keypoints import CameraModel
+
+GROUND, WHEEL, CHASSIS, PLANT = 1, 2, 4, 8
+PARKED_Z = -20.0  # unused slots wait far below the ground
+WHEELS = ("left", "right")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSpec:
+    """Geometry of the skid-steer robot and its sensors (TerraSentia-like)."""
+
+    length: float = 0.54
+    width: float = 0.32
+    chassis_height: float = 0.2
+    clearance: float = 0.06
+    mass: float = 12.0
+    wheel_radius: float = 0.09
+    wheel_mass: float = 0.6
+    track: float = 0.26
+    wheel_width: float = 0.05
+    caster_x: float = 0.2
+    caster_radius: float = 0.04
+    wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
+    wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
+    camera: CameraModel = CameraModel()
+
+    @property
+    def body_z(self) -> float:
+        """Height of the body frame above the ground when resting on its wheels."""
+        return self.wheel_radius
+
+
+ROBOT = RobotSpec()
+
+_GROUND_RGB = {
+    "cylinders": ("0.55 0.55 0.52", "0.5 0.5 0.47"),
+    "flowering": ("0.32 0.24 0.16", "0.26 0.2 0.13"),
+    "harvested": ("0.62 0.5 0.36", "0.52 0.42 0.3"),
+}
+
+
+def slot_counts(scenario: Scenario, window: float, n_rows: int) -> tuple[int, int]:
+    """How many plant and leaf slots a window of ``window`` metres over ``n_rows`` rows needs."""
+    per_row = int(math.ceil(window / max(scenario.plant_spacing - scenario.plant_spacing_jitter, 1e-3))) + 2
+    plants = per_row * n_rows
+    return plants, plants * LEAVES_PER_PLANT[scenario.stage]
+
+
+def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_leaf_slots: int,
+               robot: RobotSpec = ROBOT, timestep: float = 0.005) -> str:
+    """The MJCF XML string for ``scenario`` with the given terrain height map and slot counts."""
+    r = robot
+    g1, g2 = _GROUND_RGB[scenario.stage]
+    x0, x1, y0, y1 = terrain_extent(scenario)
+    flat = not np.any(heights)
+    hmax = float(heights.max()) if not flat else 0.0
+    if flat:
+        ground_asset = ""
+        ground = (f'<geom name="ground" type="plane" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
+                  f'size="{(x1 - x0) / 2} {(y1 - y0) / 2} 0.1" material="ground" '
+                  f'contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>')
+    else:
+        ny, nx = heights.shape
+        ground_asset = (f'<hfield name="terrain" nrow="{ny}" ncol="{nx}" '
+                        f'size="{(x1 - x0) / 2} {(y1 - y0) / 2} {max(hmax, 1e-3)} 0.1"/>')
+        ground = (f'<geom name="ground" type="hfield" hfield="terrain" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
+                  f'material="ground" contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>')
+
+    cam = r.camera
+    pitch = math.radians(cam.pitch_deg)
+    # MuJoCo cameras look along their -z axis with +y up: x axis = robot right, y axis = up tilted forward.
+    cam_x_axis = (0.0, -1.0, 0.0)
+    cam_y_axis = (math.sin(pitch), 0.0, math.cos(pitch))
+    cam_z = cam.mount_height - r.body_z
+    wheels = []
+    for name, side in (("left", 1), ("right", -1)):
+        wheels.append(f"""
+      <body name="wheel_{name}" pos="0 {side * r.track / 2} 0">
+        <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="0.02"/>
+        <geom name="wheel_{name}" type="cylinder" size="{r.wheel_radius} {r.wheel_width / 2}" euler="1.5708 0 0"
+              mass="{r.wheel_mass}" group="2" contype="{WHEEL}" conaffinity="{GROUND}" friction="1.0 0.02 0.001"
+              material="tyre"/>
+      </body>""")
+    for name, cx in (("front", r.caster_x), ("rear", -r.caster_x)):
+        # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body.
+        wheels.append(f"""
+      <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" pos="{cx} 0 {r.caster_radius - r.body_z + 0.008}"
+            mass="0.2" condim="1" group="2" contype="{WHEEL}" conaffinity="{GROUND}" material="tyre"/>""")
+    actuators = "\n".join(
+        f'<velocity name="wheel_{n}" joint="wheel_{n}" kv="{r.wheel_kv}" ctrlrange="-20 20" '
+        f'forcerange="{-r.wheel_torque} {r.wheel_torque}" forcelimited="true"/>'
+        for n in WHEELS)
+    sensors = "\n".join(f'<jointvel name="wheel_{n}" joint="wheel_{n}"/>' for n in WHEELS)
+    plants = "\n".join(
+        f'<geom name="plant_{i}" type="cylinder" size="0.02 0.5" pos="0 0 {PARKED_Z}" contype="{PLANT}" '
+        f'conaffinity="{CHASSIS}" group="1"/>' for i in range(n_plant_slots))
+    leaves = "\n".join(
+        f'<geom name="leaf_{i}" type="box" size="0.2 0.03 0.004" pos="0 0 {PARKED_Z}" contype="0" '
+        f'conaffinity="0" group="1"/>' for i in range(n_leaf_slots))
+    chassis_z = r.clearance + r.chassis_height / 2 - r.body_z
+    return f"""
+<mujoco model="crop_row_{scenario.stage}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{timestep}" integrator="implicitfast" cone="pyramidal"/>
+  <size memory="20M"/>
+  <visual>
+    <quality shadowsize="0" offsamples="0" numslices="8" numstacks="4"/>
+    <global offwidth="{max(cam.width, 640)}" offheight="{max(cam.height, 480)}"/>
+    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+    <map znear="0.02" zfar="60"/>
+  </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.9 0.93 0.97" width="64" height="64"/>
+    <texture name="ground" type="2d" builtin="checker" rgb1="{g1}" rgb2="{g2}" width="256" height="256"
+             mark="random" random="0.25" markrgb="{g2}"/>
+    <material name="ground" texture="ground" texrepeat="40 40" texuniform="true"/>
+    <material name="chassis" rgba="0.2 0.3 0.55 1"/>
+    <material name="tyre" rgba="0.08 0.08 0.08 1"/>
+    {ground_asset}
+  </asset>
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 10" dir="0.3 0.2 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
+    {ground}
+    <body name="robot" pos="0 0 {r.body_z + hmax + 0.02}">
+      <freejoint name="robot"/>
+      <geom name="chassis" type="box" size="{r.length / 2} {r.width / 2} {r.chassis_height / 2}"
+            pos="0 0 {chassis_z}" mass="{r.mass}" material="chassis" group="2" contype="{CHASSIS}"
+            conaffinity="{GROUND | PLANT}"/>
+      <site name="imu" pos="0 0 {chassis_z}"/>
+      <camera name="front" pos="{cam.mount_x} 0 {cam_z}" fovy="{cam.fovy_deg}"
+              xyaxes="{' '.join(f'{v:.6f}' for v in cam_x_axis + cam_y_axis)}"/>
+      {''.join(wheels)}
+    </body>
+    {plants}
+    {leaves}
+  </worldbody>
+  <actuator>
+    {actuators}
+  </actuator>
+  <sensor>
+    <gyro name="gyro" site="imu"/>
+    <accelerometer name="accelerometer" site="imu"/>
+    <framequat name="orientation" objtype="site" objname="imu"/>
+    {sensors}
+  </sensor>
+</mujoco>
+"""

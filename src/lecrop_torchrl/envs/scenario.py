@@ -1,0 +1,356 @@
+"""Scenario files (``tasks/*.yaml``): a stable, validated schema for crop-row worlds.
+
+A scenario describes the field (rows, plants, gaps, occluders, terrain) and where the robot starts. Every
+distance is in metres along the row, measured from the row's start end; headings are in degrees. Loading
+validates everything and fails with one :class:`ScenarioError` that names the file and the field.
+
+Lanes and rows: rows are numbered ``0 .. num_rows-1`` from right to left (world ``+y`` is left when driving
+along ``+x``). Lane ``j`` lies between row ``j`` (its right row) and row ``j+1`` (its left row). ``left`` and
+``right`` in ``gaps``/``degraded`` refer to the rows of the *start lane* seen in the forward direction.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+STAGES = ("cylinders", "flowering", "harvested")
+LANE_NAMES = ("left_border", "center", "right_border")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or dictionary is malformed; the message names the source and the field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Gap:
+    """No plants on ``row`` between ``start`` and ``end`` (metres from the row start)."""
+
+    row: int
+    start: float
+    end: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Degraded:
+    """A row with its own (higher) missing-plant probability."""
+
+    row: int
+    missing_plant_prob: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. Build one with :func:`load_scenario` or :func:`scenario_from_dict`."""
+
+    name: str
+    stage: str
+    row_spacing: float
+    row_length: float
+    num_rows: int
+    plant_spacing: float
+    plant_spacing_jitter: float
+    lateral_jitter: float
+    plant_radius: tuple[float, float]
+    plant_height: tuple[float, float]
+    colors: dict[str, float]
+    missing_plant_prob: float
+    gaps: tuple[Gap, ...]
+    degraded: tuple[Degraded, ...]
+    random_gaps: dict[str, Any]
+    occluders: dict[str, float]
+    terrain: dict[str, float]
+    start: dict[str, Any]
+    lanes: tuple[int, ...]
+    randomize: bool
+    seed: int
+    source: str = "<dict>"
+
+    @property
+    def start_lane(self) -> int:
+        """Index of the lane the robot starts in (the first of :attr:`lanes`)."""
+        return self.lanes[0]
+
+    def lane_center(self, lane: int) -> float:
+        """World ``y`` of the centre line of ``lane``."""
+        return (lane + 0.5) * self.row_spacing
+
+    def row_y(self, row: int) -> float:
+        """World ``y`` of the nominal line of ``row``."""
+        return row * self.row_spacing
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with top-level fields changed (validated again)."""
+        raw = dataclasses.asdict(self)
+        raw.update(changes)
+        return scenario_from_dict(_to_raw(raw), source=self.source)
+
+
+# --- schema -------------------------------------------------------------------------------------------------
+# field -> (kind, default). A default of _REQUIRED means the field must be given.
+_REQUIRED = object()
+_SCHEMA: dict[str, tuple[str, Any]] = {
+    "name": ("str", _REQUIRED),
+    "stage": ("str", _REQUIRED),
+    "row_spacing": ("float", 0.75),
+    "row_length": ("float", _REQUIRED),
+    "num_rows": ("int", 4),
+    "plant_spacing": ("float", 0.2),
+    "plant_spacing_jitter": ("float", 0.03),
+    "lateral_jitter": ("float", 0.02),
+    "plant_radius": ("range", [0.02, 0.03]),
+    "plant_height": ("range", [1.5, 2.2]),
+    "colors": ("colors", {"green": 0.8, "red": 0.1, "blue": 0.1}),
+    "missing_plant_prob": ("float", 0.0),
+    "gaps": ("gaps", []),
+    "degraded": ("degraded", []),
+    "random_gaps": ("random_gaps", {"per_100m": 0.0, "length": [1.0, 3.0]}),
+    "occluders": ("occluders", {"density": 0.0, "size": 0.15}),
+    "terrain": ("terrain", {"roughness": 0.0, "bump_height": 0.0}),
+    "start": ("start", {"lane": "center", "offset": 0.0, "heading": 0.0}),
+    "randomize": ("bool", False),
+    "seed": ("int", 0),
+}
+
+_RANGES: dict[str, tuple[float, float]] = {
+    "row_spacing": (0.4, 2.0),
+    "row_length": (2.0, 500.0),
+    "num_rows": (2, 16),
+    "plant_spacing": (0.05, 2.0),
+    "plant_spacing_jitter": (0.0, 0.5),
+    "lateral_jitter": (0.0, 0.2),
+    "missing_plant_prob": (0.0, 0.95),
+    "seed": (0, 2**31 - 1),
+}
+
+
+def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
+    """Read and validate a scenario YAML file; ``overrides`` replace top-level fields before validation."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: scenario file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ScenarioError(f"{path}: not valid YAML ({err})") from None
+    if not isinstance(raw, Mapping):
+        raise ScenarioError(f"{path}: the top level must be a mapping of fields, got {type(raw).__name__}")
+    raw = dict(raw)
+    raw.update(overrides)
+    return scenario_from_dict(raw, source=str(path))
+
+
+def scenario_from_dict(raw: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a dictionary (the YAML's content)."""
+    v = _Validator(source)
+    unknown = sorted(set(raw) - set(_SCHEMA))
+    if unknown:
+        v.fail(unknown[0], f"unknown field (allowed: {', '.join(_SCHEMA)})")
+    values: dict[str, Any] = {}
+    for field, (kind, default) in _SCHEMA.items():
+        if field not in raw:
+            if default is _REQUIRED:
+                v.fail(field, "required field is missing")
+            value = copy.deepcopy(default)
+        else:
+            value = raw[field]
+        values[field] = getattr(v, f"check_{kind}")(field, value)
+    for field, (lo, hi) in _RANGES.items():
+        v.in_range(field, values[field], lo, hi)
+    if values["stage"] not in STAGES:
+        v.fail("stage", f"must be one of {STAGES}, got {values['stage']!r}")
+    if values["plant_spacing_jitter"] >= values["plant_spacing"] / 2:
+        v.fail("plant_spacing_jitter", "must be below half of plant_spacing")
+    if values["lateral_jitter"] >= values["row_spacing"] / 4:
+        v.fail("lateral_jitter", "must be below a quarter of row_spacing")
+    if values["plant_radius"][1] >= values["row_spacing"] / 4:
+        v.fail("plant_radius", "maximum radius must be below a quarter of row_spacing")
+
+    n_lanes = values["num_rows"] - 1
+    start = values["start"]
+    lanes = tuple(v.lane_index("start.lane", lane, n_lanes) for lane in start["lane"])
+    if abs(start["offset"][1]) >= values["row_spacing"] / 2 or abs(start["offset"][0]) >= values["row_spacing"] / 2:
+        v.fail("start.offset", "must stay inside the lane (|offset| < row_spacing / 2)")
+    lane0 = lanes[0]
+    gaps = tuple(
+        Gap(v.row_index(f"gaps[{i}].row", g["row"], lane0, values["num_rows"]), g["start"], g["end"])
+        for i, g in enumerate(values["gaps"])
+    )
+    for i, gap in enumerate(gaps):
+        if gap.end > values["row_length"]:
+            v.fail(f"gaps[{i}].end", f"gap ends at {gap.end} m, beyond row_length {values['row_length']} m")
+    degraded = tuple(
+        Degraded(v.row_index(f"degraded[{i}].row", d["row"], lane0, values["num_rows"]), d["missing_plant_prob"])
+        for i, d in enumerate(values["degraded"])
+    )
+    values.update(gaps=gaps, degraded=degraded, lanes=lanes, source=source)
+    values["start"] = {k: val for k, val in start.items() if k != "lane"}
+    return Scenario(**values)
+
+
+class _Validator:
+    """Type checks for each field kind; every failure raises one ScenarioError naming source and field."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, field: str, why: str):
+        raise ScenarioError(f"{self.source}: field '{field}': {why}")
+
+    def check_str(self, field, value):
+        if not isinstance(value, str) or not value:
+            self.fail(field, f"must be a non-empty string, got {value!r}")
+        return value
+
+    def check_bool(self, field, value):
+        if not isinstance(value, bool):
+            self.fail(field, f"must be true or false, got {value!r}")
+        return value
+
+    def check_int(self, field, value):
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(field, f"must be an integer, got {value!r}")
+        return value
+
+    def check_float(self, field, value):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            self.fail(field, f"must be a finite number, got {value!r}")
+        return float(value)
+
+    def in_range(self, field, value, lo, hi):
+        if not lo <= value <= hi:
+            self.fail(field, f"must be in [{lo}, {hi}], got {value}")
+
+    def check_range(self, field, value, lo=0.0, hi=math.inf):
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            value = [value, value]
+        if not isinstance(value, list | tuple) or len(value) != 2:
+            self.fail(field, f"must be [min, max] (or one number), got {value!r}")
+        a, b = (self.check_float(field, x) for x in value)
+        if a > b:
+            self.fail(field, f"min {a} is larger than max {b}")
+        if a < lo or b > hi:
+            self.fail(field, f"values must lie in [{lo}, {hi}], got [{a}, {b}]")
+        if field in ("plant_radius", "plant_height") and a <= 0:
+            self.fail(field, "values must be positive")
+        return (a, b)
+
+    def mapping(self, field, value, allowed: dict[str, Any]) -> dict[str, Any]:
+        if not isinstance(value, Mapping):
+            self.fail(field, f"must be a mapping with keys {list(allowed)}, got {value!r}")
+        unknown = sorted(set(value) - set(allowed))
+        if unknown:
+            self.fail(f"{field}.{unknown[0]}", f"unknown field (allowed: {', '.join(allowed)})")
+        out = copy.deepcopy(allowed)
+        out.update(value)
+        return out
+
+    def check_colors(self, field, value):
+        value = self.mapping(field, value, {"green": 0.0, "red": 0.0, "blue": 0.0})
+        for k in value:
+            value[k] = self.check_float(f"{field}.{k}", value[k])
+            self.in_range(f"{field}.{k}", value[k], 0.0, 1.0)
+        if abs(sum(value.values()) - 1.0) > 1e-6:
+            self.fail(field, f"probabilities must sum to 1, got {sum(value.values()):.4f}")
+        return value
+
+    def _list_of(self, field, value, allowed):
+        if not isinstance(value, list):
+            self.fail(field, f"must be a list, got {value!r}")
+        out = []
+        for i, item in enumerate(value):
+            item = self.mapping(f"{field}[{i}]", item, allowed)
+            for k in allowed:
+                if item[k] is _REQUIRED:
+                    self.fail(f"{field}[{i}].{k}", "required field is missing")
+            out.append(item)
+        return out
+
+    def check_gaps(self, field, value):
+        gaps = self._list_of(field, value, {"row": _REQUIRED, "start": _REQUIRED, "end": _REQUIRED})
+        for i, g in enumerate(gaps):
+            g["start"] = self.check_float(f"{field}[{i}].start", g["start"])
+            g["end"] = self.check_float(f"{field}[{i}].end", g["end"])
+            if not 0.0 <= g["start"] < g["end"]:
+                self.fail(f"{field}[{i}]", f"needs 0 <= start < end, got start={g['start']} end={g['end']}")
+        return gaps
+
+    def check_degraded(self, field, value):
+        items = self._list_of(field, value, {"row": _REQUIRED, "missing_plant_prob": _REQUIRED})
+        for i, d in enumerate(items):
+            d["missing_plant_prob"] = self.check_float(f"{field}[{i}].missing_plant_prob", d["missing_plant_prob"])
+            self.in_range(f"{field}[{i}].missing_plant_prob", d["missing_plant_prob"], 0.0, 0.95)
+        return items
+
+    def check_random_gaps(self, field, value):
+        value = self.mapping(field, value, {"per_100m": 0.0, "length": [1.0, 3.0]})
+        value["per_100m"] = self.check_float(f"{field}.per_100m", value["per_100m"])
+        self.in_range(f"{field}.per_100m", value["per_100m"], 0.0, 20.0)
+        value["length"] = self.check_range(f"{field}.length", value["length"], 0.1, 50.0)
+        return value
+
+    def check_occluders(self, field, value):
+        value = self.mapping(field, value, {"density": 0.0, "size": 0.15})
+        value["density"] = self.check_float(f"{field}.density", value["density"])
+        value["size"] = self.check_float(f"{field}.size", value["size"])
+        self.in_range(f"{field}.density", value["density"], 0.0, 1.0)
+        self.in_range(f"{field}.size", value["size"], 0.02, 0.5)
+        return value
+
+    def check_terrain(self, field, value):
+        value = self.mapping(field, value, {"roughness": 0.0, "bump_height": 0.0})
+        value["roughness"] = self.check_float(f"{field}.roughness", value["roughness"])
+        value["bump_height"] = self.check_float(f"{field}.bump_height", value["bump_height"])
+        self.in_range(f"{field}.roughness", value["roughness"], 0.0, 0.05)
+        self.in_range(f"{field}.bump_height", value["bump_height"], 0.0, 0.1)
+        return value
+
+    def check_start(self, field, value):
+        value = self.mapping(field, value, {"lane": "center", "offset": 0.0, "heading": 0.0})
+        lane = value["lane"]
+        value["lane"] = lane if isinstance(lane, list) else [lane]
+        if not value["lane"]:
+            self.fail(f"{field}.lane", "needs at least one lane")
+        value["offset"] = self.check_range(f"{field}.offset", value["offset"], -1.0, 1.0)
+        value["heading"] = self.check_range(f"{field}.heading", value["heading"], -45.0, 45.0)
+        return value
+
+    def lane_index(self, field, lane, n_lanes) -> int:
+        named = {"right_border": 0, "center": (n_lanes - 1) // 2, "left_border": n_lanes - 1}
+        if isinstance(lane, str):
+            if lane not in named:
+                self.fail(field, f"must be an integer or one of {LANE_NAMES}, got {lane!r}")
+            return named[lane]
+        if isinstance(lane, bool) or not isinstance(lane, int) or not 0 <= lane < n_lanes:
+            self.fail(field, f"lane index must be an integer in [0, {n_lanes - 1}], got {lane!r}")
+        return lane
+
+    def row_index(self, field, row, lane, num_rows) -> int:
+        if row == "left":
+            return lane + 1
+        if row == "right":
+            return lane
+        if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < num_rows:
+            self.fail(field, f"must be 'left', 'right' or a row index in [0, {num_rows - 1}], got {row!r}")
+        return row
+
+
+def _to_raw(values: dict[str, Any]) -> dict[str, Any]:
+    """Turn a Scenario's asdict() back into the YAML form accepted by scenario_from_dict."""
+    raw = {k: values[k] for k in _SCHEMA if k in values}
+    raw["plant_radius"] = list(raw["plant_radius"])
+    raw["plant_height"] = list(raw["plant_height"])
+    raw["gaps"] = [dict(g) for g in values["gaps"]]
+    raw["degraded"] = [dict(d) for d in values["degraded"]]
+    start = dict(values["start"])
+    start["lane"] = list(values["lanes"])
+    start["offset"] = list(start["offset"])
+    start["heading"] = list(start["heading"])
+    raw["start"] = start
+    return raw

@@ -1,0 +1,94 @@
+"""Perception transforms: ground truth or pixels -> ``heatmap`` -> the agent's ``observation`` vector."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import Transform
+
+from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, render_heatmap
+
+HEATMAP_OBS_SCALE = HEATMAP_SHAPE[1] * HEATMAP_SHAPE[2] / 100.0
+"""The observation carries ``heatmap * 44.8``: a linear rescaling (nothing of the distribution is lost) that
+puts a sharp peak near 3.6 and a uniform channel at 0.01, a range an MLP encoder takes well."""
+OBSERVATION_SIZE = int(np.prod(HEATMAP_SHAPE)) + 2
+BACKBONE_DIR = Path(__file__).resolve().parents[3] / "checkpoints" / "rowfollownet"
+
+_ANALYTIC_IN = [("info", "keypoints"), ("info", "outer_keypoints"), ("info", "visibility"), ("info", "occlusion"),
+                ("info", "noise_seed")]
+
+
+class AnalyticHeatmap(Transform):
+    """Writes ``heatmap`` [3,56,80] from the ground-truth keypoints and visibility (see
+    :func:`~lecrop_torchrl.perception.analytic.render_heatmap`). Stateless: the noise of each step is drawn
+    from the env's per-step ``("info", "noise_seed")``, so rollouts are reproducible from the env seed and
+    the transform works unchanged inside batched envs."""
+
+    def __init__(self, params=None):
+        super().__init__(in_keys=list(_ANALYTIC_IN), out_keys=["heatmap"])
+        from lecrop_torchrl.perception.analytic import SurrogateParams
+
+        self.params = params or SurrogateParams()
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        kp, outer, vis, occ, seed = (tensordict.get(k).cpu().numpy() for k in _ANALYTIC_IN)
+        batch = kp.shape[:-2]
+        flat = int(np.prod(batch)) if batch else 1
+        kp, outer = kp.reshape(flat, 3, 2), outer.reshape(flat, 2, 2)
+        vis, occ, seed = vis.reshape(flat, 3), occ.reshape(flat), seed.reshape(flat)
+        maps = np.stack([render_heatmap(kp[i], outer[i], vis[i], float(occ[i]), np.random.default_rng(int(seed[i])),
+                                        self.params) for i in range(flat)])
+        tensordict.set("heatmap", torch.from_numpy(maps.reshape(*batch, *HEATMAP_SHAPE)).to(tensordict.device))
+        return tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        observation_spec["heatmap"] = Unbounded(HEATMAP_SHAPE, dtype=torch.float32, device=observation_spec.device)
+        return observation_spec
+
+
+class ObservationVector(Transform):
+    """``observation`` = [flatten(heatmap) * HEATMAP_OBS_SCALE, prev_action] (13442 floats, the paper's o_t).
+
+    Written as one transform because ``FlattenObservation`` + ``CatTensors`` would either keep a second,
+    flattened copy of the heatmap in every frame or delete ``prev_action``, which the policies read."""
+
+    def __init__(self):
+        super().__init__(in_keys=["heatmap", "prev_action"], out_keys=["observation"])
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        heatmap = tensordict.get("heatmap")
+        flat = heatmap.flatten(-3) * HEATMAP_OBS_SCALE
+        tensordict.set("observation", torch.cat([flat, tensordict.get("prev_action").to(flat.dtype)], -1))
+        return tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        observation_spec["observation"] = Unbounded((OBSERVATION_SIZE,), dtype=torch.float32,
+                                                    device=observation_spec.device)
+        return observation_spec
+
+
+class BackboneWeightsMissing(FileNotFoundError):
+    """No trained RowFollowNet weights at the expected path."""
+
+
+def backbone_transform(path: str | Path | None = None, device="cpu") -> Transform:
+    """The RowFollowNet ``pixels -> heatmap`` transform from shipped weights (the backbone issue)."""
+    path = Path(path) if path is not None else BACKBONE_DIR
+    weights = path / "model.pt" if path.is_dir() or not path.suffix else path
+    if not weights.is_file():
+        raise BackboneWeightsMissing(
+            f"no backbone weights yet: {weights} does not exist. Train them with recipes/train_backbone.py "
+            f"(the RowFollowNet issue) or use perception='analytic'.")
+    from lecrop_torchrl.perception.backbone import BackboneHeatmap  # noqa: F401  (lands with the backbone issue)
+
+    return BackboneHeatmap.from_checkpoint(weights, device=device)

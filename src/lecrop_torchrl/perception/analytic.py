@@ -1,0 +1,91 @@
+"""Analytic heatmaps: a fast surrogate of RowFollowNet computed from ground truth.
+
+Each channel (VP, left row, right row) is a spatial distribution over the 56x80 heatmap grid (it sums to 1).
+Where the evidence is good (the row's plants are present in the near field, nothing occludes the camera) the
+channel is a sharp Gaussian at the projected keypoint. As evidence fades (a gap, missing plants, leaves in
+front of the lens) the mass spreads out and moves toward the *outer* row seen through the gap, which is what
+a keypoint network trained on full rows tends to latch onto; the peak also jitters with seeded noise.
+The constants here are calibrated against the trained backbone in the backbone issue (docs/results/).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+HEATMAP_SHAPE = (3, 56, 80)  # channels, rows, cols
+IMAGE_TO_HEATMAP = 4.0  # the camera image (224x320) is 4x the heatmap grid
+
+
+@dataclasses.dataclass(frozen=True)
+class SurrogateParams:
+    """Shape of the surrogate's response to evidence (heatmap pixels)."""
+
+    sigma_sharp: float = 1.4  # spread with full evidence
+    sigma_gain: float = 3.0  # extra spread (x sigma_sharp) when evidence is gone
+    sigma_outer: float = 4.0  # spread of the mode on the outer row
+    jitter: float = 0.4  # peak jitter with full evidence
+    jitter_gain: float = 4.0  # extra jitter when evidence is gone
+    vp_jitter_gain: float = 6.0
+    occlusion_weight: float = 0.8  # how much an occluded view removes evidence
+    floor: float = 0.02  # uniform mass that every channel keeps
+    pixel_noise: float = 0.05  # multiplicative log-normal pixel noise
+
+
+_ROWS, _COLS = np.meshgrid(np.arange(HEATMAP_SHAPE[1]) + 0.5, np.arange(HEATMAP_SHAPE[2]) + 0.5, indexing="ij")
+
+
+def _gaussian(center: np.ndarray, sigma: float) -> np.ndarray:
+    u, v = center
+    g = np.exp(-((_COLS - u) ** 2 + (_ROWS - v) ** 2) / (2.0 * sigma**2))
+    return g / max(g.sum(), 1e-12)
+
+
+def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibility: np.ndarray, occlusion: float,
+                   rng: np.random.Generator, params: SurrogateParams = SurrogateParams()) -> np.ndarray:
+    """Heatmap [3,56,80] (float32, each channel sums to 1).
+
+    Args:
+        keypoints: [3,2] image pixels (u, v) of the VP, left and right row intercepts.
+        outer_keypoints: [2,2] image pixels of the intercepts of the rows beyond the left and right rows.
+        visibility: [3] evidence in [0, 1] for each channel (near-field plant presence).
+        occlusion: [0, 1] how much of the near view is covered by leaves.
+        rng: the generator that draws the noise (seeded per step by the env).
+    """
+    p = params
+    kp = np.asarray(keypoints, float) / IMAGE_TO_HEATMAP
+    outer = np.asarray(outer_keypoints, float) / IMAGE_TO_HEATMAP
+    evidence = np.clip(np.asarray(visibility, float) * (1.0 - p.occlusion_weight * occlusion), 0.0, 1.0)
+    out = np.empty(HEATMAP_SHAPE, np.float64)
+    limits = np.array([HEATMAP_SHAPE[2], HEATMAP_SHAPE[1]], float)
+    for c in range(3):
+        lack = 1.0 - evidence[c]
+        gain = p.vp_jitter_gain if c == 0 else p.jitter_gain
+        center = np.clip(kp[c] + rng.normal(0.0, p.jitter * (1.0 + gain * lack), 2), 0.0, limits)
+        sharp = _gaussian(center, p.sigma_sharp * (1.0 + p.sigma_gain * lack))
+        if c == 0:
+            diffuse = _gaussian(center, p.sigma_outer * 3.0)
+        else:
+            alt = np.clip(outer[c - 1] + rng.normal(0.0, 1.5, 2), 0.0, limits)
+            diffuse = _gaussian(alt, p.sigma_outer)
+        mix = evidence[c] * sharp + lack * diffuse
+        mix = (1.0 - p.floor) * mix / max(mix.sum(), 1e-12) + p.floor / mix.size
+        mix *= np.exp(rng.normal(0.0, p.pixel_noise, mix.shape))
+        out[c] = mix / mix.sum()
+    return out.astype(np.float32)
+
+
+def spatial_entropy(heatmap: np.ndarray) -> np.ndarray:
+    """Entropy (nats) of each channel's spatial distribution; works on [..., C, H, W] numpy or torch."""
+    p = heatmap / heatmap.sum(axis=(-2, -1), keepdims=True)
+    logp = np.log(np.clip(p, 1e-12, None)) if isinstance(p, np.ndarray) else p.clamp_min(1e-12).log()
+    return -(p * logp).sum(axis=(-2, -1)) if isinstance(p, np.ndarray) else -(p * logp).sum(dim=(-2, -1))
+
+
+def heatmap_argmax(heatmap: np.ndarray) -> np.ndarray:
+    """Image-pixel (u, v) of each channel's mode, [..., C, 2] (the CropFollow++ keypoints)."""
+    h = np.asarray(heatmap)
+    flat = h.reshape(*h.shape[:-2], -1).argmax(-1)
+    rows, cols = np.divmod(flat, h.shape[-1])
+    return np.stack([(cols + 0.5) * IMAGE_TO_HEATMAP, (rows + 0.5) * IMAGE_TO_HEATMAP], axis=-1)

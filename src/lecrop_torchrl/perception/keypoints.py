@@ -1,0 +1,120 @@
+"""Row keypoint geometry: camera projection, pose -> image keypoints and back.
+
+Keypoints follow CropFollow++: the *vanishing point* (VP) of the row direction, and the intercepts of the
+left and right row lines with the image bottom edge. Image coordinates are continuous pixels of the camera
+image, ``u`` to the right and ``v`` down, origin at the top-left corner, principal point at the centre.
+
+Lane frame: ``x`` along the travel direction, ``y`` to the robot's left, ``z`` up, origin on the lane centre
+line at ground level. ``offset`` is the robot centre's lateral position (+ left), ``heading`` its yaw
+relative to the row (+ counter-clockwise, i.e. turned left). The inverse (:func:`pose_from_keypoints`)
+assumes flat ground and the nominal camera mount, as a keypoint-based controller must.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+VP, LEFT, RIGHT = 0, 1, 2
+CHANNELS = ("vanishing_point", "left_row", "right_row")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraModel:
+    """Pinhole camera on the robot: intrinsics from the vertical field of view, mount ahead of the centre."""
+
+    width: int = 320
+    height: int = 224
+    fovy_deg: float = 70.0
+    mount_x: float = 0.25  # camera ahead of the robot centre (m)
+    mount_height: float = 0.5  # above flat ground (m), on a short mast
+    pitch_deg: float = 12.0  # downward
+
+    @property
+    def focal(self) -> float:
+        """Focal length in pixels (square pixels)."""
+        return (self.height / 2) / math.tan(math.radians(self.fovy_deg) / 2)
+
+    @property
+    def bottom_v(self) -> float:
+        """Image row of the bottom edge used for the row intercepts."""
+        return float(self.height)
+
+    def rotation(self, heading: float, pitch: float | None = None, roll: float = 0.0) -> np.ndarray:
+        """Camera-to-lane rotation; camera axes: x right, y down, z forward (optical axis)."""
+        p = math.radians(self.pitch_deg) if pitch is None else pitch
+        # Forward-left-up body axes after yaw (heading), pitch (down positive) and roll.
+        cy, sy, cp, sp, cr, sr = math.cos(heading), math.sin(heading), math.cos(p), math.sin(p), math.cos(roll), math.sin(roll)
+        yaw_m = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+        pitch_m = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])  # positive p tilts the forward axis down
+        roll_m = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        body = yaw_m @ pitch_m @ roll_m  # columns: forward, left, up in the lane frame
+        forward, left, up = body[:, 0], body[:, 1], body[:, 2]
+        return np.stack([-left, -up, forward], axis=1)  # columns: camera x (right), y (down), z (forward)
+
+    def position(self, offset: float, heading: float, height: float | None = None) -> np.ndarray:
+        """Camera centre in the lane frame for a robot at ``offset`` with ``heading``."""
+        h = self.mount_height if height is None else height
+        return np.array([self.mount_x * math.cos(heading), offset + self.mount_x * math.sin(heading), h])
+
+
+def project(points: np.ndarray, cam_pos: np.ndarray, cam_rot: np.ndarray, cam: CameraModel) -> np.ndarray:
+    """Project lane-frame points [N,3] to pixels [N,2]; ``cam_rot`` columns are camera x/y/z (right/down/fwd)."""
+    pc = (np.asarray(points, float) - cam_pos) @ cam_rot
+    z = np.maximum(pc[:, 2], 1e-9)
+    return np.stack([cam.width / 2 + cam.focal * pc[:, 0] / z, cam.height / 2 + cam.focal * pc[:, 1] / z], axis=1)
+
+
+def row_keypoints(cam_pos: np.ndarray, cam_rot: np.ndarray, row_y: np.ndarray, cam: CameraModel) -> np.ndarray:
+    """Keypoints [1 + len(row_y), 2]: the VP, then the bottom-edge intercept of each ground row line ``y``."""
+    d = cam_rot.T @ np.array([1.0, 0.0, 0.0])  # row direction in camera coordinates
+    vp = np.array([cam.width / 2 + cam.focal * d[0] / d[2], cam.height / 2 + cam.focal * d[1] / d[2]])
+    out = [vp]
+    for y in np.atleast_1d(row_y):
+        # A point on the row line near the camera; the projected line joins it to the VP.
+        near = project(np.array([[cam_pos[0] + 1.0, y, 0.0]]), cam_pos, cam_rot, cam)[0]
+        dv = near[1] - vp[1]
+        t = (cam.bottom_v - vp[1]) / dv if abs(dv) > 1e-9 else 0.0
+        out.append(vp + t * (near - vp))
+    return np.stack(out)
+
+
+def keypoints_from_pose(offset: float, heading: float, row_spacing: float, cam: CameraModel = CameraModel()) -> np.ndarray:
+    """The three keypoints [3,2] (VP, left, right) seen from a pose on flat ground with the nominal mount."""
+    rot = cam.rotation(heading)
+    pos = cam.position(offset, heading)
+    return row_keypoints(pos, rot, np.array([row_spacing / 2, -row_spacing / 2]), cam)
+
+
+def pose_from_keypoints(keypoints: np.ndarray, row_spacing: float, cam: CameraModel = CameraModel(),
+                        use: str = "both") -> tuple[float, float]:
+    """Heading (rad) and lateral offset (m) from keypoints [3,2] (VP, left, right), flat ground assumed.
+
+    The VP gives the heading (and camera pitch); each bottom intercept, back-projected to the ground, gives
+    the lateral distance to its row. ``use`` = "both" averages the lane-centre estimates of the two rows,
+    "left"/"right" trusts one row and the known row spacing.
+    """
+    kp = np.asarray(keypoints, float)
+    f = cam.focal
+    # VP ray in camera coordinates; the row direction has zero lane-z, which fixes pitch, then yaw.
+    ray = np.array([(kp[VP, 0] - cam.width / 2) / f, (kp[VP, 1] - cam.height / 2) / f, 1.0])
+    pitch = math.atan((cam.height / 2 - kp[VP, 1]) / f)  # VP above the centre row: camera pitched down
+    heading = math.atan(ray[0] * math.cos(pitch))  # turned left: the VP moves right
+    rot = cam.rotation(heading, pitch=pitch)
+    estimates = {}
+    for name, idx, sign in (("left", LEFT, 1.0), ("right", RIGHT, -1.0)):
+        r_cam = np.array([(kp[idx, 0] - cam.width / 2) / f, (kp[idx, 1] - cam.height / 2) / f, 1.0])
+        r_lane = rot @ r_cam
+        if r_lane[2] >= -1e-9:
+            continue  # the ray does not reach the ground
+        t = cam.mount_height / -r_lane[2]
+        y_rel = t * r_lane[1]  # row line lateral position relative to the camera
+        cam_y = sign * row_spacing / 2 - y_rel  # camera lateral position in the lane
+        estimates[name] = cam_y - cam.mount_x * math.sin(heading)
+    if use != "both":
+        estimates = {k: v for k, v in estimates.items() if k == use}
+    if not estimates:
+        return heading, float("nan")
+    return heading, float(np.mean(list(estimates.values())))

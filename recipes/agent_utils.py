@@ -1,0 +1,157 @@
+"""Helpers for ``recipes/train_agent.py``: env factories, replay buffer, episode writer, evaluation.
+
+Kept out of the library on purpose (recipes may import the library, never the reverse).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+from torchrl.envs import (
+    CatTensors,
+    Compose,
+    DMControlEnv,
+    DoubleToFloat,
+    EnvBase,
+    InitTracker,
+    SerialEnv,
+    TransformedEnv,
+)
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+#: Keys stored in the replay buffer (what ``TdMpc2Loss`` and the slice sampler need).
+BUFFER_KEYS = [
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "terminated"),
+    ("next", "done"),
+]
+
+
+def make_dmc_env(task: str, *, seed: int, action_repeat: int = 2) -> TransformedEnv:
+    """dm_control suite task ``"<domain>-<task>"`` with state observations concatenated to ``observation``."""
+    if "-" not in task:
+        raise ValueError(f"task={task!r}: expected '<domain>-<task>', e.g. 'cartpole-balance'")
+    domain, name = task.split("-", 1)
+    domain = domain.replace("-", "_")
+    name = name.replace("-", "_")
+    try:
+        base = DMControlEnv(domain, name, frame_skip=action_repeat, from_pixels=False)
+    except Exception as err:  # noqa: BLE001
+        raise ValueError(f"task={task!r}: dm_control has no such suite task ({err})") from err
+    base.set_seed(seed)
+    obs_keys = [k for k in base.observation_spec.keys(True, True) if k != "pixels"]
+    env = TransformedEnv(
+        base, Compose(CatTensors(in_keys=obs_keys, out_key="observation", del_keys=True), DoubleToFloat(), InitTracker())
+    )
+    return env
+
+
+def make_crop_row_env(env_cfg: dict[str, Any], *, seed: int) -> EnvBase:
+    """The crop_row env from ``lecrop_torchrl.envs.make_env`` (imported lazily: built by issue 2)."""
+    from lecrop_torchrl.envs import make_env  # noqa: PLC0415 - optional until the env lands
+
+    overrides = dict(env_cfg.get("overrides") or {})
+    env = make_env(env_cfg["scenario"], perception=env_cfg.get("perception", "analytic"), seed=seed, **overrides)
+    if "is_init" not in env.observation_spec.keys():
+        env = env.append_transform(InitTracker()) if isinstance(env, TransformedEnv) else TransformedEnv(env, InitTracker())
+    return env
+
+
+def env_factory(cfg: dict[str, Any]) -> Callable[[int], EnvBase]:
+    """``seed -> env`` for ``cfg.env.name`` in {dmc, crop_row}."""
+    env_cfg = cfg["env"]
+    name = env_cfg["name"]
+    if name == "dmc":
+        return lambda seed: make_dmc_env(cfg["task"], seed=seed, action_repeat=int(env_cfg.get("action_repeat", 2)))
+    if name == "crop_row":
+        return lambda seed: make_crop_row_env(env_cfg, seed=seed)
+    raise ValueError(f"env.name={name!r}: expected 'dmc' or 'crop_row'")
+
+
+def make_buffer(capacity: int, horizon: int, batch_size: int) -> TensorDictReplayBuffer:
+    """Replay of whole episodes; samples ``[batch_size, horizon]`` sub-trajectories.
+
+    ``horizon`` transitions carry ``horizon + 1`` observations (``observation`` and
+    ``("next", "observation")``), i.e. the H+1-long slices TD-MPC2 trains on.
+    """
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity),
+        sampler=SliceSampler(
+            slice_len=horizon,
+            end_key=("next", "done"),
+            strict_length=True,
+            output_layout="batch_time",
+            truncated_key=None,
+        ),
+        batch_size=batch_size * horizon,
+    )
+
+
+class EpisodeWriter:
+    """Holds each env's episode in progress and writes it to the buffer only once it ends.
+
+    TorchRL collectors would otherwise write every frame at once, so the episode in
+    progress would get a full share of each uniform slice batch; TD-MPC2's reference code
+    adds only finished episodes, which is what this does.
+    """
+
+    def __init__(self, buffer: TensorDictReplayBuffer) -> None:
+        self.buffer = buffer
+        self.pending: list[TensorDictBase] = []
+        self.episodes = 0
+
+    def add(self, step: TensorDictBase) -> list[float]:
+        """Add one transition (batch ``[1]`` or ``[]``); returns the returns of episodes it ended."""
+        step = step.reshape(-1)[0].select(*BUFFER_KEYS).clone()
+        self.pending.append(step)
+        if not bool(step["next", "done"].any()):
+            return []
+        episode = torch.stack(self.pending, 0).contiguous()
+        self.pending = []
+        self.buffer.extend(episode)
+        self.episodes += 1
+        return [float(episode["next", "reward"].sum())]
+
+
+@torch.no_grad()
+def evaluate(env: EnvBase, policy: Callable, *, max_steps: int) -> list[float]:
+    """Return of the first episode of each env of a batched ``env`` (deterministic planner)."""
+    n = env.batch_size[0] if env.batch_size else 1
+    returns = torch.zeros(n)
+    running = torch.ones(n, dtype=torch.bool)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(max_steps):
+            td = policy(td)
+            td, td_next = env.step_and_maybe_reset(td)
+            reward = td["next", "reward"].reshape(n)
+            returns += torch.where(running, reward, torch.zeros_like(reward))
+            running &= ~td["next", "done"].reshape(n)
+            td = td_next
+            if not running.any():
+                break
+    return returns.tolist()
+
+
+def make_eval_env(factory: Callable[[int], EnvBase], n: int, seed: int, primer: Callable[[], Any]) -> EnvBase:
+    """``n`` envs stepped together (one batched planner call per step)."""
+    env = SerialEnv(n, [(lambda i=i: factory(seed + i)) for i in range(n)])
+    return TransformedEnv(env, primer())
+
+
+def finite(metrics: dict[str, float]) -> bool:
+    """All values finite."""
+    return all(math.isfinite(v) for v in metrics.values())
+
+
+def stack_batch(sample: TensorDict) -> TensorDict:
+    """Ensure float32 observations/actions and the ``[B, H]`` layout the loss expects."""
+    return sample

@@ -1,0 +1,30 @@
+# python recipes/train_agent.py env=dmc task=cartpole-balance agent=cpu
+defaults:
+  - agent: cpu
+  - env: dmc
+  - _self_
+
+task: cartpole-balance      # dm_control "<domain>-<task>" (env=dmc); only names the run for env=crop_row
+seed: 1
+steps: 20000                # env steps (simulator control steps = agent steps x env.action_repeat)
+eval_every: 2000            # env steps
+eval_episodes: 5            # planned together in one batched planner call per step
+eval_max_steps: 1000        # agent steps per eval episode at most
+checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
+save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
+resume: null                # path to a checkpoint.pt to continue
+utd: 1                      # updates per agent step after seeding
+pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)
+fast: false                 # bf16 autocast in the planner
+threads: 1                  # torch threads
+logger: csv                 # csv | tensorboard | wandb (offline)
+progress: true
+stop_before_update: false   # end right after the final checkpoint (used by resume tests)
+out: outputs/train_agent/${env.name}-${task}-${agent.name}-s${seed}
+
+hydra:
+  run:
+    dir: ${out}
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,239 @@
+"""Batched TD-MPC2 MPPI planner (a ``TensorDictModule`` policy) with the paper's ablation modes.
+
+Built on ``torchrl.modules.TdMpc2Planner`` (same keys, same warm-start primer, same
+scoring rule: H-step imagined return with a terminal ``Q(z_H, π(z_H))`` averaged over two
+random ensemble members, elite refit with ``exp(temperature · (v − max v))`` weights,
+Gumbel choice among elites, exploration noise ``σ₀ · ε`` only when exploring). It is
+extended here because the stock planner falls short for this project:
+
+* **batch of envs in one call** — the stock ``forward`` loops over envs in Python
+  (``_plan_single``); here every tensor carries a leading env dimension ``E`` so 16 envs
+  cost one set of matmuls;
+* **modes** ``full`` (horizon H), ``h1`` (horizon 1) and ``prior`` (policy prior only, no
+  planning) for the paper's ablation (L3 / L2 / L1);
+* **plan outputs** for visualisation: elite sequences, their predicted returns and
+  weights, and the chosen sequence, under ``("planner", ...)``;
+* only the **two sampled Q members** are evaluated (the stock reduce evaluates all five
+  and discards three), and the inner loop calls the plain networks instead of building a
+  TensorDict per call (fewer allocations);
+* optional **bf16 autocast** for the network calls (AMX/AVX-512 on this CPU), scoring and
+  refitting stay in fp32; see ``recipes/bench_agent.py`` for the equivalence check;
+* ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
+  reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``.
+
+Warm start: the fitted mean is written to ``("next", "_tdmpc2_prev_mean")`` and read back
+from ``"_tdmpc2_prev_mean"`` on the next step (use :meth:`make_tensordict_primer` on the
+env); it is ignored where ``is_init`` is true, i.e. right after a reset of that env.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, exploration_type
+from torchrl.modules import TdMpc2Planner
+
+from ..world_model.agent import TdMpc2Agent
+from ..world_model.config import PLANNER_MODES, AgentConfig
+from ..world_model.math import two_hot_decode
+
+__all__ = ["PLAN_KEYS", "BatchedTdMpc2Planner"]
+
+#: Output keys written besides ``action`` and ``("next", "_tdmpc2_prev_mean")``.
+PLAN_KEYS = {
+    "elite_actions": ("planner", "elite_actions"),  # [*B, K, H, A]
+    "elite_returns": ("planner", "elite_returns"),  # [*B, K] predicted H-step return + terminal value
+    "elite_weights": ("planner", "elite_weights"),  # [*B, K] MPPI weights (sum to 1)
+    "chosen_actions": ("planner", "chosen_actions"),  # [*B, H, A] sequence whose first action is executed
+}
+
+
+class BatchedTdMpc2Planner(TdMpc2Planner):
+    """MPPI over the TD-MPC2 latent model for a batch of envs.
+
+    Args:
+        agent: the TD-MPC2 components (borrowed live, not copied).
+        cfg: MPPI settings (defaults to ``agent.cfg``).
+        mode: ``"full"``, ``"h1"`` or ``"prior"`` (defaults to ``cfg.planner_mode``).
+        expose_plan: write the ``("planner", ...)`` keys (turn off inside training
+            collection to keep the buffer small).
+        bf16: run network calls under ``torch.autocast(cpu, bfloat16)``.
+    """
+
+    def __init__(
+        self,
+        agent: TdMpc2Agent,
+        cfg: AgentConfig | None = None,
+        *,
+        mode: str | None = None,
+        expose_plan: bool = True,
+        bf16: bool = False,
+    ) -> None:
+        cfg = cfg or agent.cfg
+        mode = mode or cfg.planner_mode
+        if mode not in PLANNER_MODES:
+            raise ValueError(f"planner mode must be one of {PLANNER_MODES}, got {mode!r}")
+        horizon = 1 if mode == "h1" else cfg.horizon
+        super().__init__(
+            agent.world_model,
+            agent.policy_prior,
+            agent.q_ensemble,
+            horizon=horizon,
+            discount=cfg.discount,
+            num_samples=cfg.num_samples,
+            num_elites=cfg.num_elites,
+            num_pi_trajs=cfg.num_pi_trajs,
+            iterations=cfg.iterations,
+            min_std=cfg.min_std,
+            max_std=cfg.max_std,
+            temperature=cfg.temperature,
+            action_dim=agent.action_dim,
+        )
+        self.mode = mode
+        self.prior_coef = float(cfg.prior_coef)
+        self.expose_plan = expose_plan
+        self.bf16 = bf16
+        if expose_plan:
+            self.out_keys = self.out_keys + list(PLAN_KEYS.values())
+        # plain networks, called directly in the inner loop
+        self._enc = agent.world_model.encoder.module
+        self._dyn = agent.world_model.dynamics.module
+        self._rew = agent.world_model.reward_head.module
+        self._pi = agent.policy_prior.module
+
+    # ------------------------------------------------------------ network calls
+    def _autocast(self):
+        if self.bf16:
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def _pi_sample(self, z: torch.Tensor) -> torch.Tensor:
+        return self._pi(z)[0].float()
+
+    def _pi_mean(self, z: torch.Tensor) -> torch.Tensor:
+        return self._pi(z)[1].float()
+
+    def _za(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        return torch.cat([z, a.to(z.dtype)], dim=-1)
+
+    def _q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """TD-MPC2 value: mean of two random online Q members, decoded; ``[..., 1]``."""
+        return self.q_ensemble.reduce_values(z, a, reduction="avg", source="detached")
+
+    def _imagined_return(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Discounted H-step reward + terminal value for ``actions`` [..., H, A] from ``z`` [..., L]."""
+        q = self.q_ensemble
+        value = torch.zeros(z.shape[:-1], dtype=torch.float32, device=z.device)
+        discount = 1.0
+        for t in range(actions.shape[-2]):
+            za = self._za(z, actions[..., t, :])
+            reward = two_hot_decode(self._rew(za).float(), q.vmin, q.vmax, q.num_bins).squeeze(-1)
+            z = self._dyn(za)
+            value = value + discount * reward
+            discount *= self.discount
+        terminal = self._q_avg_two(z, self._pi_sample(z)).squeeze(-1)
+        return value + discount * terminal
+
+    def _policy_rollout(self, z: torch.Tensor, horizon: int, sample: bool = True) -> torch.Tensor:
+        """Actions of π unrolled through d for ``horizon`` steps: [..., horizon, A]."""
+        out = []
+        for t in range(horizon):
+            a = self._pi_sample(z) if sample else self._pi_mean(z)
+            out.append(a)
+            if t < horizon - 1:
+                z = self._dyn(self._za(z, a))
+        return torch.stack(out, dim=-2)
+
+    # ----------------------------------------------------------------- planning
+    def _exploring(self) -> bool:
+        interaction = exploration_type()
+        if interaction is None:
+            return self.training
+        return interaction is ExplorationType.RANDOM
+
+    def plan(
+        self, z: torch.Tensor, prev_mean: torch.Tensor | None, is_init: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """Plan for latents ``z`` [E, L]; returns action [E, A], fitted mean [E, H, A] and plan tensors."""
+        E, H, A = z.shape[0], self.horizon, self.action_dim
+        explore = self._exploring()
+        if self.mode == "prior":
+            seq = self._policy_rollout(z, H, sample=explore)  # [E, H, A]
+            ret = self._imagined_return(z, seq)[:, None]  # [E, 1]
+            return {
+                "action": seq[:, 0].clamp(-1, 1),
+                "mean": seq,
+                "elite_actions": seq[:, None],
+                "elite_returns": ret,
+                "elite_weights": torch.ones_like(ret),
+                "chosen_actions": seq,
+            }
+        N, P, K = self.num_samples, self.num_pi_trajs, self.num_elites
+        mean = torch.zeros(E, H, A, device=z.device)
+        if prev_mean is not None:
+            warm = torch.zeros_like(mean)
+            warm[:, :-1] = prev_mean[:, 1:].float()
+            mean = torch.where(is_init.view(E, 1, 1), mean, warm)
+        std = torch.full((E, H, A), self.max_std, device=z.device)
+        zc = z[:, None].expand(E, N, z.shape[-1])
+        pi_actions = None
+        if P:
+            pi_actions = self._policy_rollout(zc[:, :P], H)  # [E, P, H, A]
+            if self.prior_coef:
+                mean = (1 - self.prior_coef) * mean + self.prior_coef * pi_actions.mean(1)
+        for _ in range(self.iterations):
+            noise = torch.randn(E, N - P, H, A, device=z.device)
+            sampled = (mean[:, None] + std[:, None] * noise).clamp(-1, 1)
+            actions = sampled if pi_actions is None else torch.cat([pi_actions, sampled], dim=1)
+            value = self._imagined_return(zc, actions).nan_to_num(0.0)  # [E, N]
+            elite_value, elite_idx = torch.topk(value, K, dim=1)  # [E, K]
+            elite_actions = torch.gather(actions, 1, elite_idx[..., None, None].expand(E, K, H, A))
+            score = torch.exp(self.temperature * (elite_value - elite_value.max(1, keepdim=True).values))
+            score = score / score.sum(1, keepdim=True)
+            w = score[..., None, None]
+            mean = (w * elite_actions).sum(1) / (score.sum(1)[:, None, None] + 1e-9)
+            std = ((w * (elite_actions - mean[:, None]).pow(2)).sum(1) / (score.sum(1)[:, None, None] + 1e-9)).sqrt()
+            std = std.clamp(self.min_std, self.max_std)
+        gumbel = -torch.empty_like(score).exponential_().log()
+        choice = (score.log() + gumbel).argmax(1)  # [E]
+        chosen = elite_actions[torch.arange(E), choice]  # [E, H, A]
+        action = chosen[:, 0]
+        if explore:
+            action = action + std[:, 0] * torch.randn_like(action)
+        return {
+            "action": action.clamp(-1, 1),
+            "mean": mean,
+            "elite_actions": elite_actions,
+            "elite_returns": elite_value,
+            "elite_weights": score,
+            "chosen_actions": chosen,
+        }
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Read ``observation`` (+ ``is_init``, previous mean), write ``action`` and the plan."""
+        obs = tensordict.get(self.observation_key)
+        batch = obs.shape[:-1]
+        flat = obs.reshape(-1, obs.shape[-1]).float()
+        E = flat.shape[0]
+        prev = tensordict.get(self.prev_mean_key, None)
+        if prev is not None:
+            prev = prev.reshape(E, self.horizon, self.action_dim)
+        is_init = tensordict.get(self.is_init_key, None)
+        is_init = (
+            torch.zeros(E, dtype=torch.bool, device=obs.device)
+            if is_init is None
+            else is_init.reshape(E).to(torch.bool)
+        )
+        with self._inference_components(), self._autocast():
+            z = self._enc(flat)
+            out = self.plan(z, prev, is_init)
+        tensordict.set(self.action_key, out["action"].reshape(*batch, self.action_dim).to(obs.dtype))
+        tensordict.set(self.next_prev_mean_key, out["mean"].reshape(*batch, self.horizon, self.action_dim))
+        if self.expose_plan:
+            for name, key in PLAN_KEYS.items():
+                value = out[name]
+                tensordict.set(key, value.reshape(*batch, *value.shape[1:]).float())
+        return tensordict

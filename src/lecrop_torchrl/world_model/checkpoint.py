@@ -1,0 +1,132 @@
+"""Atomic, validated agent checkpoints.
+
+A checkpoint is one ``torch.save`` file holding a format tag, the agent signature
+(observation/action sizes and the full agent config), the agent and learner states, the
+training counters, the RNG states and optional extras (e.g. the replay buffer). It is
+written to a temporary file in the same folder and moved into place with ``os.replace``,
+so a crash never leaves a half-written checkpoint under the final name.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .agent import TdMpc2Agent
+from .learner import TdMpc2Learner
+
+__all__ = ["FORMAT", "CheckpointError", "load_checkpoint", "rng_state", "save_checkpoint", "set_rng_state"]
+
+FORMAT = "lecrop_torchrl.tdmpc2/1"
+
+
+class CheckpointError(RuntimeError):
+    """The checkpoint is missing, corrupt, of another format, or does not match the agent."""
+
+
+def rng_state() -> dict[str, Any]:
+    """Python, NumPy and torch RNG states."""
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    """Inverse of :func:`rng_state`."""
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save`` to ``path`` via a temp file + ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_checkpoint(
+    path: str | os.PathLike,
+    agent: TdMpc2Agent,
+    learner: TdMpc2Learner | None = None,
+    *,
+    counters: dict[str, int] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write a checkpoint atomically and return its path."""
+    payload = {
+        "format": FORMAT,
+        "signature": agent.signature(),
+        "agent": agent.state_dict(),
+        "learner": None if learner is None else learner.state_dict(),
+        "counters": dict(counters or {}),
+        "rng": rng_state(),
+        "extra": extra or {},
+    }
+    return atomic_torch_save(payload, path)
+
+
+def _diff(expected: Any, found: Any, prefix: str = "") -> list[str]:
+    if isinstance(expected, dict) and isinstance(found, dict):
+        out = []
+        for key in sorted(set(expected) | set(found)):
+            out += _diff(expected.get(key), found.get(key), f"{prefix}{key}.")
+        return out
+    if isinstance(expected, (list, tuple)) and isinstance(found, (list, tuple)):
+        expected, found = list(expected), list(found)
+    return [] if expected == found else [f"{prefix[:-1]}: checkpoint has {found!r}, agent has {expected!r}"]
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """Load and format-check a checkpoint file (no agent needed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # noqa: BLE001 - any unpickling failure means a corrupt file
+        raise CheckpointError(f"checkpoint {path} is corrupt or truncated ({type(err).__name__}: {err})") from err
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise CheckpointError(f"checkpoint {path} has format {found!r}, expected {FORMAT!r}")
+    return payload
+
+
+def load_checkpoint(
+    path: str | os.PathLike,
+    agent: TdMpc2Agent,
+    learner: TdMpc2Learner | None = None,
+    *,
+    restore_rng: bool = True,
+) -> dict[str, Any]:
+    """Restore ``agent`` (and ``learner``, RNG) from ``path``; returns the payload.
+
+    Raises:
+        CheckpointError: missing/corrupt file, other format, or a signature mismatch
+            (observation/action size or any agent config field), naming what differs.
+    """
+    payload = read_checkpoint(path)
+    diffs = _diff(agent.signature(), payload["signature"])
+    if diffs:
+        raise CheckpointError(f"checkpoint {path} does not match this agent: " + "; ".join(diffs))
+    try:
+        agent.load_state_dict(payload["agent"])
+        if learner is not None and payload["learner"] is not None:
+            learner.load_state_dict(payload["learner"])
+    except (RuntimeError, KeyError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {path}: state does not fit the agent ({err})") from err
+    if restore_rng:
+        set_rng_state(payload["rng"])
+    return payload

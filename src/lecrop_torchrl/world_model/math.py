@@ -1,0 +1,53 @@
+"""Scalar encodings used by TD-MPC2: symlog/symexp, two-hot bins and SimNorm.
+
+These are thin, documented entry points over TorchRL's shipped helpers
+(``torchrl.objectives.tdmpc2.symlog_two_hot`` and
+``torchrl.modules.models.tdmpc2.symlog_two_hot_decode`` /
+``SimplicialNormalization``) so the rest of the package has one import site and
+the tests verify exactly the functions the agent uses.
+"""
+
+from __future__ import annotations
+
+import torch
+from torchrl.modules.models.tdmpc2 import SimplicialNormalization, symlog_two_hot_decode
+from torchrl.objectives.tdmpc2 import symlog_two_hot, symlog_two_hot_cross_entropy
+
+__all__ = [
+    "SimNorm",
+    "symexp",
+    "symlog",
+    "two_hot",
+    "two_hot_ce",
+    "two_hot_decode",
+]
+
+#: Simplicial normalisation: softmax over consecutive groups of ``dim`` features.
+SimNorm = SimplicialNormalization
+
+
+def symlog(x: torch.Tensor) -> torch.Tensor:
+    """``sign(x) * log(1 + |x|)``."""
+    return torch.sign(x) * torch.log1p(x.abs())
+
+
+def symexp(x: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`symlog`: ``sign(x) * (exp(|x|) - 1)``."""
+    return torch.sign(x) * torch.expm1(x.abs())
+
+
+def two_hot(value: torch.Tensor, vmin: float, vmax: float, num_bins: int) -> torch.Tensor:
+    """Encode ``value[..., 1]`` as a two-hot vector over a symlog-spaced support."""
+    return symlog_two_hot(value, vmin, vmax, num_bins)
+
+
+def two_hot_decode(logits: torch.Tensor, vmin: float, vmax: float, num_bins: int) -> torch.Tensor:
+    """Decode categorical logits (softmax-weighted support, then symexp) to ``[..., 1]``."""
+    return symlog_two_hot_decode(logits, vmin, vmax, num_bins)
+
+
+def two_hot_ce(
+    logits: torch.Tensor, target: torch.Tensor, vmin: float, vmax: float, num_bins: int
+) -> torch.Tensor:
+    """Cross-entropy between logits and the two-hot encoding of ``target`` (``[..., 1]``)."""
+    return symlog_two_hot_cross_entropy(logits, target, vmin, vmax, num_bins)

@@ -1,0 +1,118 @@
+"""Network builders for the TD-MPC2 components (plain ``nn.Module``s).
+
+Layer layout is TD-MPC2's: each hidden layer is Linear → (Dropout) → LayerNorm → Mish, the
+output layer is linear (optionally followed by LayerNorm + SimNorm for latent-valued
+outputs). We build on ``torchrl.modules.MLP`` exactly as TorchRL's own TD-MPC2 factory does
+(``torchrl.trainers.algorithms.configs.modules._make_tdmpc2_mlp``); that helper is private,
+so this module owns an equivalent public builder instead of importing it.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.modules import MLP
+
+from .math import SimNorm
+
+__all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp"]
+
+
+class FastMish(nn.Module):
+    """Mish, ``x · tanh(softplus(x))``, written with two vectorised ops.
+
+    Same function as ``nn.Mish`` (max abs difference ~2e-7 in fp32), but ``aten::mish`` and
+    its backward are slow on this CPU build (profiled: a third of an update); composing
+    ``softplus`` and ``tanh`` is ~1.6× faster forward+backward.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * torch.tanh(nn.functional.softplus(x))
+
+
+def make_mlp(
+    in_features: int,
+    out_features: int,
+    hidden: list[int],
+    *,
+    simnorm_dim: int | None = None,
+    dropout: float = 0.0,
+    zero_last: bool = False,
+) -> nn.Sequential:
+    """TD-MPC2 MLP with ``len(hidden)`` normed hidden layers.
+
+    Args:
+        in_features / out_features: input and output sizes.
+        hidden: hidden widths.
+        simnorm_dim: if given, the output is LayerNorm → SimNorm(simnorm_dim) (latent heads).
+        dropout: dropout after the *first* hidden linear only (TD-MPC2's Q-functions).
+        zero_last: zero the last weight (TD-MPC2 does this for reward and Q heads so the
+            initial predictions are 0).
+    """
+    net = MLP(
+        in_features=in_features,
+        out_features=out_features,
+        depth=len(hidden),
+        num_cells=list(hidden),
+        activation_class=FastMish,
+        norm_class=nn.LayerNorm,
+        norm_kwargs=[{"normalized_shape": h} for h in hidden],
+        dropout=dropout or None,
+        activate_last_layer=False,
+    )
+    if dropout:
+        for layer in [m for m in net.children() if isinstance(m, nn.Dropout)][1:]:
+            layer.p = 0.0
+    if simnorm_dim is not None:
+        net.append(nn.LayerNorm(out_features))
+        net.append(SimNorm(simnorm_dim))
+    for module in net.modules():
+        if isinstance(module, nn.Linear):
+            nn.init.trunc_normal_(module.weight, std=0.02)
+            nn.init.zeros_(module.bias)
+    if zero_last:
+        with torch.no_grad():
+            [m for m in net.modules() if isinstance(m, nn.Linear)][-1].weight.zero_()
+    return net
+
+
+class ConvHeatmapEncoder(nn.Module):
+    """Optional small conv stem for ``[heatmap(C*H*W), extra]`` flat observations.
+
+    The first ``C*H*W`` features are reshaped to an image, passed through four strided
+    3×3 convolutions (Mish), flattened, concatenated with the remaining features (the
+    previous action) and mapped to the SimNorm latent by a TD-MPC2 MLP. Not the default:
+    the paper feeds the flattened heatmap to an MLP encoder.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        heatmap_shape: tuple[int, int, int],
+        latent_dim: int,
+        enc_dim: int,
+        simnorm_dim: int,
+        channels: int = 16,
+    ) -> None:
+        super().__init__()
+        c, h, w = heatmap_shape
+        self.image_dim = c * h * w
+        if obs_dim < self.image_dim:
+            raise ValueError(f"conv encoder: observation of {obs_dim} floats is smaller than heatmap {heatmap_shape}")
+        self.heatmap_shape = (c, h, w)
+        self.extra_dim = obs_dim - self.image_dim
+        self.stem = nn.Sequential(
+            nn.Conv2d(c, channels, 3, stride=2), nn.Mish(),
+            nn.Conv2d(channels, channels, 3, stride=2), nn.Mish(),
+            nn.Conv2d(channels, channels, 3, stride=2), nn.Mish(),
+            nn.Conv2d(channels, channels, 3, stride=1), nn.Flatten(),
+        )
+        with torch.no_grad():
+            n_flat = self.stem(torch.zeros(1, c, h, w)).shape[-1]
+        self.head = make_mlp(n_flat + self.extra_dim, latent_dim, [enc_dim], simnorm_dim=simnorm_dim)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        batch = obs.shape[:-1]
+        image = obs[..., : self.image_dim].reshape(-1, *self.heatmap_shape)
+        feat = self.stem(image).reshape(*batch, -1)
+        return self.head(torch.cat([feat, obs[..., self.image_dim :]], dim=-1))

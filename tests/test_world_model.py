@@ -1,0 +1,187 @@
+"""World-model components: scalar encodings, SimNorm, loss descent, checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from lecrop_torchrl.world_model import (
+    AgentConfig,
+    CheckpointError,
+    TdMpc2Agent,
+    TdMpc2Learner,
+    load_checkpoint,
+    save_checkpoint,
+    symexp,
+    symlog,
+    two_hot,
+    two_hot_decode,
+)
+from lecrop_torchrl.world_model.networks import FastMish
+
+torch.set_num_threads(1)
+
+TINY = dict(latent_dim=32, mlp_dim=64, enc_dim=32, simnorm_dim=8, num_q=3, num_bins=51,
+            batch_size=32, num_samples=32, num_elites=4, num_pi_trajs=4, iterations=2)
+
+
+def tiny_agent(obs_dim: int = 6, action_dim: int = 2, **kw) -> TdMpc2Agent:
+    return TdMpc2Agent(AgentConfig(**{**TINY, **kw}), obs_dim, action_dim)
+
+
+def random_batch(agent: TdMpc2Agent, B: int = 32, seed: int = 0) -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    H, D, A = agent.cfg.horizon, agent.obs_dim, agent.action_dim
+    obs = torch.randn(B, H + 1, D, generator=g)
+    act = torch.rand(B, H, A, generator=g) * 2 - 1
+    rew = (obs[:, 1:, :1] * act[..., :1]).tanh()  # a learnable function of (o, a)
+    return TensorDict(
+        {"observation": obs[:, :-1], "action": act,
+         "next": {"observation": obs[:, 1:], "reward": rew, "terminated": torch.zeros(B, H, 1, dtype=torch.bool)}},
+        [B, H],
+    )
+
+
+def test_symlog_symexp_round_trip():
+    x = torch.tensor([-1e4, -37.5, -1.0, -1e-3, 0.0, 1e-3, 0.5, 12.0, 3e3])
+    assert torch.allclose(symexp(symlog(x)), x, rtol=1e-5, atol=1e-6)
+    assert torch.all(symlog(x).abs() <= x.abs())
+
+
+def test_two_hot_round_trip_and_mass():
+    x = torch.linspace(-500, 500, 97)[:, None]
+    enc = two_hot(x, -10.0, 10.0, 101)
+    assert enc.shape == (97, 101)
+    assert torch.allclose(enc.sum(-1), torch.ones(97))
+    assert int((enc > 0).sum(-1).max()) <= 2  # at most two neighbouring bins
+    dec = two_hot_decode(torch.log(enc + 1e-12), -10.0, 10.0, 101)  # logits whose softmax is the two-hot
+    assert torch.allclose(dec, x, rtol=1e-3, atol=1e-3)
+
+
+def test_simnorm_groups_sum_to_one_in_encoder_and_dynamics():
+    agent = tiny_agent()
+    td = TensorDict({"observation": torch.randn(5, 6) * 10, "action": torch.rand(5, 2)}, [5])
+    agent.world_model(td)
+    for key in ("latent", ("next", "latent")):
+        z = td[key].reshape(5, -1, agent.cfg.simnorm_dim)
+        assert torch.all(z >= 0)
+        assert torch.allclose(z.sum(-1), torch.ones(5, agent.cfg.latent_dim // agent.cfg.simnorm_dim), atol=1e-5)
+
+
+def test_fast_mish_equals_mish():
+    x = torch.linspace(-30, 30, 2001)
+    assert torch.allclose(FastMish()(x), torch.nn.functional.mish(x), atol=1e-5)
+
+
+def test_component_shapes_and_q_ensemble_vmap():
+    agent = tiny_agent()
+    td = TensorDict({"latent": torch.rand(7, 32), "action": torch.rand(7, 2)}, [7])
+    agent.q_ensemble(td)
+    assert td["q_logits"].shape == (7, 3, 51)
+    v = agent.q_ensemble.reduce_values(td["latent"], td["action"], reduction="min", source="target")
+    assert v.shape == (7, 1)
+    out = agent.policy_prior(TensorDict({"latent": torch.rand(7, 32)}, [7]))
+    assert out["action"].shape == (7, 2) and out["action"].abs().max() <= 1
+
+
+def test_two_sample_reduce_matches_full_ensemble_pair():
+    """Our two-member reduce equals decoding the same two members from the full ensemble."""
+    agent = tiny_agent()
+    q = agent.q_ensemble
+    q.eval()
+    with torch.no_grad():  # make members differ (the last layers are zero-initialised)
+        for v in q.q_params.values(True, True):
+            v.add_(torch.randn_like(v) * 0.2)
+    z, a = torch.rand(9, 32), torch.rand(9, 2)
+    torch.manual_seed(3)
+    ours = q.reduce_values(z, a, reduction="min")
+    torch.manual_seed(3)
+    idx = torch.randperm(q.num_q)[:2]
+    full = q(TensorDict({"latent": z, "action": a}, [9]))["q_logits"]  # [9, num_q, bins]
+    ref = two_hot_decode(full[:, idx], q.vmin, q.vmax, q.num_bins).min(1).values
+    assert torch.allclose(ours, ref, atol=1e-5)
+
+
+def test_loss_falls_over_50_updates_on_a_fixed_batch():
+    torch.manual_seed(0)
+    agent = tiny_agent()
+    learner = TdMpc2Learner(agent)
+    batch = random_batch(agent)
+    first = [learner.update(batch)["loss_total"] for _ in range(5)]
+    for _ in range(40):
+        learner.update(batch)
+    last = [learner.update(batch)["loss_total"] for _ in range(5)]
+    assert sum(last) / 5 < 0.7 * sum(first) / 5, (first, last)
+    assert learner.num_updates == 50
+
+
+def _outputs(agent: TdMpc2Agent, obs: torch.Tensor) -> dict[str, torch.Tensor]:
+    agent.eval()
+    with torch.no_grad():
+        td = agent.world_model(TensorDict({"observation": obs, "action": torch.zeros(len(obs), 2)}, [len(obs)]))
+        agent.q_ensemble(td)
+        agent.policy_prior(td.select("latent"))
+        tq = agent.q_ensemble._q_logits(td["latent"], td["action"], "target")
+    return {"latent": td["latent"], "next": td["next", "latent"], "r": td["next", "reward_logits"],
+            "q": td["q_logits"], "q_target": tq}
+
+
+def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
+    torch.manual_seed(0)
+    agent = tiny_agent()
+    learner = TdMpc2Learner(agent)
+    for _ in range(3):
+        learner.update(random_batch(agent))
+    path = save_checkpoint(tmp_path / "ck.pt", agent, learner, counters={"agent_step": 7})
+    torch.manual_seed(123)
+    other = tiny_agent()
+    other_learner = TdMpc2Learner(other)
+    payload = load_checkpoint(path, other, other_learner)
+    assert payload["counters"]["agent_step"] == 7 and other_learner.num_updates == 3
+    obs = torch.randn(4, 6)
+    a, b = _outputs(agent, obs), _outputs(other, obs)
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    # identical optimiser state → identical next update
+    batch = random_batch(agent, seed=5)
+    torch.manual_seed(9)
+    m1 = learner.update(batch)
+    torch.manual_seed(9)
+    m2 = other_learner.update(batch)
+    assert m1 == m2
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temp file
+
+
+def test_corrupt_missing_and_mismatched_checkpoints_fail_clearly(tmp_path):
+    agent = tiny_agent()
+    path = save_checkpoint(tmp_path / "ck.pt", agent)
+    data = path.read_bytes()
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(bad, tiny_agent())
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "nope.pt", tiny_agent())
+    with pytest.raises(CheckpointError, match="latent_dim"):
+        load_checkpoint(path, tiny_agent(latent_dim=16))
+    with pytest.raises(CheckpointError, match="obs_dim"):
+        load_checkpoint(path, tiny_agent(obs_dim=7))
+    torch.save({"format": "something-else"}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="format"):
+        load_checkpoint(tmp_path / "other.pt", tiny_agent())
+
+
+def test_config_rejects_unknown_and_bad_fields():
+    with pytest.raises(ValueError, match="unknown field"):
+        AgentConfig.from_dict({"latnt_dim": 3})
+    with pytest.raises(ValueError, match="divisible"):
+        AgentConfig(latent_dim=30, simnorm_dim=8)
+    with pytest.raises(ValueError, match="planner_mode"):
+        AgentConfig(planner_mode="greedy")
+
+
+def test_conv_encoder_option():
+    agent = TdMpc2Agent(AgentConfig(**TINY, encoder="conv", heatmap_shape=(3, 56, 80)), 3 * 56 * 80 + 2, 2)
+    td = agent.world_model.encode(TensorDict({"observation": torch.rand(2, 3 * 56 * 80 + 2)}, [2]))
+    assert td["latent"].shape == (2, 32)

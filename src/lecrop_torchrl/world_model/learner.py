@@ -74,7 +74,23 @@ class TdMpc2Learner:
         """One update on a ``[B, H]`` batch of transitions (``observation``, ``action``, ``next``...)."""
         cfg = self.agent.cfg
         self.agent.train()
-        model_loss, meta = self.loss.model_loss(batch)
+        for key, value in batch.items(True, True):
+            if value.is_floating_point() and not torch.isfinite(value).all():
+                raise NonFiniteLossError(
+                    f"non-finite values in the sampled batch entry {key!r} at update {self.num_updates}; "
+                    "parameters were left at their last finite values"
+                )
+        try:
+            model_loss, meta = self.loss.model_loss(batch)
+        except RuntimeError as err:
+            # TorchRL's symlog_two_hot casts NaN targets to an out-of-range bin index and
+            # scatter_ raises instead of returning NaN: report it as the divergence it is.
+            if "out of bounds" in str(err):
+                raise NonFiniteLossError(
+                    f"non-finite TD/reward target at update {self.num_updates} ({err}); "
+                    "parameters were left at their last finite values"
+                ) from err
+            raise
         self._check("model loss", model_loss)
         self.optim_model.zero_grad(set_to_none=True)
         model_loss.backward()

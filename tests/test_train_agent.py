@@ -1,0 +1,182 @@
+"""train_agent recipe end to end on a trivial toy task: learning, kill/resume, NaN guard, bad checkpoints."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+from tensordict import TensorDict
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase, InitTracker, TransformedEnv
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load_recipe():
+    sys.path.insert(0, str(ROOT / "recipes"))
+    spec = importlib.util.spec_from_file_location("train_agent", ROOT / "recipes" / "train_agent.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+train_agent = _load_recipe()
+from agent_utils import evaluate  # noqa: E402  (recipes/ is on sys.path now)
+
+from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
+from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint  # noqa: E402
+
+
+class Toy1D(EnvBase):
+    """Drive x to 0: x' = clip(x + 0.3a), reward 1 - |x'|, 40 steps, x0 ~ U(-1, 1).
+
+    ``nan_after``: emit NaN observations from that many total steps on (NaN-guard test).
+    """
+
+    def __init__(self, seed: int = 0, length: int = 40, nan_after: int | None = None):
+        super().__init__(batch_size=torch.Size([]))
+        self.length, self.nan_after, self.total = length, nan_after, 0
+        self.observation_spec = Composite(observation=Unbounded(shape=(2,)))
+        self.action_spec = Bounded(-1.0, 1.0, shape=(1,))
+        self.reward_spec = Unbounded(shape=(1,))
+        self._set_seed(seed)
+
+    def _set_seed(self, seed):
+        self.rng = torch.Generator().manual_seed(int(seed or 0))
+
+    def _obs(self):
+        o = torch.stack([self.x, torch.tensor(self.t / self.length)])
+        if self.nan_after is not None and self.total >= self.nan_after:
+            o = o * float("nan")
+        return o
+
+    def _reset(self, td):
+        self.x = torch.rand((), generator=self.rng) * 2 - 1
+        self.t = 0
+        return TensorDict({"observation": self._obs(), "done": torch.zeros(1, dtype=torch.bool),
+                           "terminated": torch.zeros(1, dtype=torch.bool), "truncated": torch.zeros(1, dtype=torch.bool)}, [])
+
+    def _step(self, td):
+        self.x = (self.x + 0.3 * td["action"].reshape(())).clamp(-2, 2)
+        self.t += 1
+        self.total += 1
+        done = torch.tensor([self.t >= self.length])
+        return TensorDict({"observation": self._obs(), "reward": (1 - self.x.abs()).reshape(1),
+                           "done": done, "terminated": torch.zeros(1, dtype=torch.bool), "truncated": done}, [])
+
+
+def toy_factory(nan_after=None):
+    return lambda seed: TransformedEnv(Toy1D(seed, nan_after=nan_after), InitTracker())
+
+
+def config(tmp_path, **kw):
+    cfg = yaml.safe_load((ROOT / "recipes/config/train_agent.yaml").read_text())
+    cfg.pop("defaults"), cfg.pop("hydra")
+    cfg["agent"] = yaml.safe_load((ROOT / "recipes/config/agent/tiny.yaml").read_text())
+    cfg["env"] = {"name": "toy", "action_repeat": 1}
+    cfg.update(task="toy", steps=200, eval_every=10_000, eval_episodes=4, eval_max_steps=40,
+               checkpoint_every=10_000, progress=False, out=str(tmp_path / "run"))
+    cfg.update(kw)
+    return cfg
+
+
+def random_return(n=8):
+    from torchrl.envs import SerialEnv
+
+    env = SerialEnv(n, [lambda i=i: toy_factory()(100 + i) for i in range(n)])
+    policy = lambda td: td.set("action", env.action_spec.rand())  # noqa: E731
+    return sum(evaluate(env, policy, max_steps=40)) / n
+
+
+@pytest.mark.slow
+def test_a_few_hundred_steps_beat_random_on_a_trivial_task(tmp_path):
+    torch.manual_seed(0)
+    summary = train_agent.run(config(tmp_path, steps=400, eval_every=400, eval_episodes=8), make_env=toy_factory())
+    learned = summary["evals"][-1]["return_mean"]
+    rand = random_return()
+    assert learned > rand + 5.0, (learned, rand)
+    assert (Path(summary["out"]) / "eval.csv").read_text().count("\n") == 2
+    assert json.loads((Path(summary["out"]) / "summary.json").read_text())["counters"]["agent_step"] == 400
+
+
+def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
+    k, extra = 130, 4
+    full = train_agent.run(config(tmp_path / "a", steps=k + extra, checkpoint_every=k), make_env=toy_factory())
+    first = train_agent.run(config(tmp_path / "b", steps=k, stop_before_update=True), make_env=toy_factory())
+    assert first["counters"]["agent_step"] == k
+    ck = first["checkpoint"]
+    resumed = train_agent.run(config(tmp_path / "b", steps=k + extra, resume=ck), make_env=toy_factory())
+    assert resumed["counters"]["agent_step"] == k + extra
+    assert resumed["counters"]["updates"] == full["counters"]["updates"]
+    ref = [h for h in full["history"] if h["agent_step"] == k]
+    got = [h for h in resumed["history"] if h["agent_step"] == k]
+    assert ref and got == ref  # the update after the checkpoint is exactly the uninterrupted one
+
+
+def test_nan_loss_stops_with_a_clear_message_and_keeps_the_last_good_checkpoint(tmp_path):
+    cfg = config(tmp_path, steps=400, checkpoint_every=120)
+    with pytest.raises(train_agent.TrainingDiverged, match="non-finite .*Last good checkpoint: .*checkpoint.pt"):
+        train_agent.run(cfg, make_env=toy_factory(nan_after=150))
+    agent = TdMpc2Agent(AgentConfig.from_dict(cfg["agent"]), 2, 1)
+    payload = load_checkpoint(Path(cfg["out"]) / "checkpoint.pt", agent)
+    assert payload["counters"]["agent_step"] == 120
+    assert all(torch.isfinite(p).all() for p in agent.parameters())
+
+
+def test_resume_from_corrupt_or_mismatched_checkpoint_fails_clearly(tmp_path):
+    run = train_agent.run(config(tmp_path / "a", steps=110, stop_before_update=True), make_env=toy_factory())
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(Path(run["checkpoint"]).read_bytes()[:1000])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        train_agent.run(config(tmp_path / "b", resume=str(bad)), make_env=toy_factory())
+    cfg = config(tmp_path / "c", resume=run["checkpoint"])
+    cfg["agent"]["latent_dim"] = 16
+    with pytest.raises(CheckpointError, match="latent_dim"):
+        train_agent.run(cfg, make_env=toy_factory())
+
+
+def test_planner_primer_and_collector_carry_warm_start(tmp_path):
+    """The env primer + collector hand the fitted mean back to the planner at the next step."""
+    from torchrl.collectors import Collector
+
+    seen = []
+
+    class Recording(BatchedTdMpc2Planner):
+        def forward(self, td):
+            prev, init = td.get(self.prev_mean_key).clone(), td.get("is_init").clone()
+            out = super().forward(td)
+            seen.append((prev, init, out.get(self.next_prev_mean_key).clone()))
+            return out
+
+    agent = TdMpc2Agent(AgentConfig.from_dict(config(tmp_path)["agent"]), 2, 1)
+    planner = Recording(agent, expose_plan=False)
+    env = toy_factory()(0).append_transform(planner.make_tensordict_primer())
+    col = Collector(env, planner, frames_per_batch=45, total_frames=45)
+    next(iter(col))
+    col.shutdown()
+    seen = seen[-45:]  # the collector calls the policy once more at construction (spec probing)
+    assert len(seen) == 45
+    for t in range(1, 45):
+        prev, init, _ = seen[t]
+        if t == 40:  # first step of the second episode
+            assert bool(init)
+        else:
+            assert not bool(init)
+            assert torch.allclose(prev, seen[t - 1][2])  # the previous fitted mean came back
+
+
+def test_hydra_config_composes_for_both_envs():
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(str(ROOT / "recipes/config"), version_base="1.3"):
+        dmc = compose("train_agent", overrides=["env=dmc", "task=cartpole-balance", "agent=cpu"])
+        crop = compose("train_agent", overrides=["env=crop_row", "agent=paper", "env.perception=backbone"])
+    assert dmc.env.name == "dmc" and dmc.agent.name == "cpu" and dmc.task == "cartpole-balance"
+    assert crop.env.perception == "backbone" and crop.agent.latent_dim == 512
+    AgentConfig.from_dict(dict(crop.agent))

@@ -250,7 +250,7 @@ class CropRow(base.Task):
 
     def initialize_episode(self, physics: Physics):
         s = self.scenario
-        if self.field is None or s.randomize:
+        if self.field is None or (s.randomize and self.spawn_x is None):
             seed = int(self.random.randint(0, 2**31 - 1))
             self.field = generate_field(s, np.random.default_rng(seed), self.rows)
             self._streamer.set_field(self.field)

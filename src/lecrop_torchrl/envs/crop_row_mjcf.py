@@ -123,12 +123,13 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
 <mujoco model="crop_row_{scenario.stage}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast" cone="pyramidal"/>
+  <statistic extent="10" center="0 0 0.5"/>  <!-- fixes the clip planes: znear 4 cm, zfar 60 m -->
   <size memory="20M"/>
   <visual>
     <quality shadowsize="0" offsamples="0" numslices="8" numstacks="4"/>
     <global offwidth="{max(cam.width, 640)}" offheight="{max(cam.height, 480)}"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
-    <map znear="0.02" zfar="60"/>
+    <map znear="0.004" zfar="6"/>
   </visual>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.9 0.93 0.97" width="64" height="64"/>

@@ -41,8 +41,8 @@ class CropRowEnv(EnvBase):
     ``pixels`` [224, 320, 3] uint8 when ``pixels=True``; ``lidar`` [8, 180] ranges when ``lidar=True``;
     ``("info", k)`` ground truth (offset, heading_error, x_along_row, roll_pitch, pose, velocity, command,
     keypoints, outer_keypoints, visibility, occlusion, in_gap, collision_kind, wheel_saturation, noise_seed);
-    ``("sensors", k)`` gyro, accelerometer, orientation, wheel_speed. A reset input may carry ``spawn_x``
-    (metres along the row) to restart at the lane centre there.
+    ``("sensors", k)`` gyro, accelerometer, orientation, wheel_speed. ``env.reset(spawn_x=x)`` restarts at the
+    lane centre ``x`` metres along the row, keeping the field (the paper's reset after a collision).
     """
 
     def __init__(self, scenario: Scenario, *, pixels: bool = False, lidar: bool = False, seed: int = 0,
@@ -90,9 +90,10 @@ class CropRowEnv(EnvBase):
             out["lidar"] = torch.from_numpy(obs["lidar"])
         return TensorDict(out, batch_size=[], device=self.device)
 
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        if tensordict is not None and "spawn_x" in tensordict.keys():
-            self.task.spawn_x = float(tensordict.get("spawn_x"))
+    def _reset(self, tensordict: TensorDictBase | None = None, spawn_x: float | None = None,
+               **kwargs) -> TensorDictBase:
+        if spawn_x is not None:
+            self.task.spawn_x = float(spawn_x)
         ts = self._dm_env.reset()
         td = self._to_tensordict(ts.observation)
         false = torch.zeros(1, dtype=torch.bool, device=self.device)

@@ -1,0 +1,18 @@
+# recipes/navigate.py: drive N runs of a scenario with one method under the paper's field protocol.
+scenario: tasks/gap_row.yaml
+method: oracle
+runs: 3
+seed: 0
+out: outputs/navigate
+perception: null          # null: the method's own (oracle: none; learned methods: backbone)
+alternate_direction: true # odd runs drive the row the other way
+max_steps_per_run: 20000  # guard against a stuck robot
+plot: true                # <out>/trajectory.png
+method_options: {}        # passed to the method's policy factory
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

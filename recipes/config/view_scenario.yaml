@@ -1,0 +1,14 @@
+# recipes/view_scenario.py: look at a scenario file: a top-down map and the camera view at one position.
+scenario: tasks/gap_row.yaml
+along: 8.0          # metres along the row where the camera view is taken
+lane: null          # null: the scenario's first start lane
+direction: 1
+seed: 0
+out: outputs/view
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,53 @@
+"""Look at a scenario: ``<out>/topdown.png`` (rows, gaps, start) and ``<out>/camera.png`` (the camera view
+at ``along`` metres, with the analytic heatmap stacked on it as in the paper's Fig. 3).
+
+    python recipes/view_scenario.py scenario=tasks/gap_row.yaml along=8
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import hydra  # noqa: E402
+import numpy as np  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
+from lecrop_torchrl.viz.overlay import heatmap_rgb, overlay  # noqa: E402
+from lecrop_torchrl.viz.topdown import plot_topdown  # noqa: E402
+
+
+def view(cfg: DictConfig) -> tuple[Path, Path]:
+    scenario = load_scenario(cfg.scenario)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    lane = scenario.start_lane if cfg.lane is None else int(cfg.lane)
+    env = make_env(scenario, pixels=True, seed=cfg.seed, lane=lane, direction=int(cfg.direction), max_steps=None)
+    td = env.reset(spawn_x=float(cfg.along))
+    task = env.base_env.task
+    top = plot_topdown(scenario, task.field, out / "topdown.png", lane=lane, direction=int(cfg.direction))
+    rgb = td["pixels"].numpy()
+    heat = td["heatmap"].numpy()
+    hm = cv2.resize(heatmap_rgb(heat), (rgb.shape[1], rgb.shape[0]), interpolation=cv2.INTER_NEAREST)
+    panel = np.concatenate([rgb, overlay(rgb, heat), hm], axis=1)
+    cam = out / "camera.png"
+    cv2.imwrite(str(cam), panel[:, :, ::-1])
+    info = td["info"]
+    print(f"{scenario.name} at {cfg.along} m: offset {float(info['offset']):+.3f} m, "
+          f"visibility {info['visibility'].numpy().round(2)}, in_gap {info['in_gap'].numpy()}")
+    print(f"wrote {top} and {cam}")
+    return top, cam
+
+
+@hydra.main(config_path="config", config_name="view_scenario", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    view(cfg)
+
+
+if __name__ == "__main__":
+    main()

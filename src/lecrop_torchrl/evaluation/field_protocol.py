@@ -1,0 +1,107 @@
+"""The paper's field protocol: drive a row to its end; on a collision, count it, reset the robot to the
+lane centre at that point and continue. Returns per-run records and the aggregate summary."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.envs.utils import step_mdp
+
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
+
+
+@dataclasses.dataclass
+class RunResult:
+    """One traversal of a row under the field protocol."""
+
+    collisions: int
+    max_dist_without_collision: float
+    distance: float
+    failures: list[dict[str, Any]]
+    steps: int
+    completed: bool
+    direction: int = 1
+    lane: int = 0
+    path: np.ndarray | None = None  # [T, 2] world (x, y) of the robot, for plots (not in the JSON)
+
+    def to_json(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out.pop("path")
+        return out
+
+
+def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None) -> RunResult:
+    """Drive ``env`` with ``policy`` (a TensorDict -> TensorDict callable writing ``action``) to the row end.
+
+    ``env`` must be a crop-row env built with ``max_steps=None``; ``on_step(td)`` is called with every
+    transition (e.g. for rerun logging). A collision (``terminated``) is recorded at the along-row position
+    where it happened and the env is reset there with ``spawn_x``; ``truncated`` (row end) ends the run.
+    """
+    td = env.reset()
+    start = clear_start = float(td["info", "x_along_row"])
+    failures, path, max_clear, steps, completed = [], [], 0.0, 0, False
+    with torch.no_grad():
+        while steps < max_steps:
+            td = env.step(policy(td))
+            steps += 1
+            nxt = td["next"]
+            if on_step is not None:
+                on_step(td)
+            along = float(nxt["info", "x_along_row"])
+            path.append(nxt["info", "pose"][:2].cpu().numpy())
+            if bool(nxt["terminated"]):
+                kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
+                failures.append({"x": round(along, 3), "kind": kind, "step": steps})
+                max_clear = max(max_clear, along - clear_start)
+                clear_start = along
+                td = env.reset(spawn_x=along)
+            elif bool(nxt["done"]):
+                completed = True
+                break
+            else:
+                td = step_mdp(td)
+    end = along if steps else start
+    max_clear = max(max_clear, end - clear_start)
+    base = getattr(env, "base_env", env)
+    return RunResult(collisions=len(failures), max_dist_without_collision=round(max_clear, 3),
+                     distance=round(end - start, 3), failures=failures, steps=steps, completed=completed,
+                     direction=base.task.direction, lane=base.task.lane, path=np.array(path))
+
+
+def summarize(runs: list[RunResult], **meta: Any) -> dict[str, Any]:
+    """Aggregate figures of a set of runs, plus the per-run records."""
+    col = np.array([r.collisions for r in runs], float)
+    clear = np.array([r.max_dist_without_collision for r in runs], float)
+    return {
+        **meta,
+        "runs": [r.to_json() for r in runs],
+        "num_runs": len(runs),
+        "mean_collisions": float(col.mean()) if len(runs) else float("nan"),
+        "std_collisions": float(col.std(ddof=1)) if len(runs) > 1 else 0.0,
+        "success_rate": float((col == 0).mean()) if len(runs) else float("nan"),
+        "mean_max_dist_without_collision": float(clear.mean()) if len(runs) else float("nan"),
+        "max_dist_without_collision": float(clear.max()) if len(runs) else float("nan"),
+        "completed_runs": int(sum(r.completed for r in runs)),
+    }
+
+
+def write_json_atomic(data: dict[str, Any], path: str | Path) -> Path:
+    """Write JSON to ``path`` through a temporary file in the same folder, so no half file is ever left."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

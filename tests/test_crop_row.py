@@ -1,0 +1,160 @@
+"""The crop_row domain and its TorchRL env: specs, physics facts, termination, gaps, seeding, batching."""
+
+import numpy as np
+import pytest
+import torch
+from conftest import SCENARIOS, TASKS
+from torchrl.envs import ParallelEnv, SerialEnv
+from torchrl.envs.utils import check_env_specs
+
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, paper_reward, unscale_action
+
+STRAIGHT = torch.tensor(unscale_action(np.array([0.9, 0.0])), dtype=torch.float32)
+
+
+def _clean_cylinders(**kw):
+    return make_env(TASKS / "train_cylinders.yaml", random_gaps={"per_100m": 0.0}, missing_plant_prob=0.0,
+                    start={"lane": "center", "offset": 0.0, "heading": 0.0}, **kw)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_specs_shape_and_reward(name):
+    env = make_env(TASKS / f"{name}.yaml")
+    check_env_specs(env)
+    td = env.rollout(30, break_when_any_done=False)
+    assert td["observation"].shape == (30, 13442)
+    assert td["heatmap"].shape == (30, 3, 56, 80)
+    r = td["next", "reward"]
+    assert ((r > 0) & (r <= 1)).all()
+
+
+def test_pixels_and_lidar_keys():
+    env = make_env(TASKS / "gap_row.yaml", pixels=True, lidar=True)
+    check_env_specs(env)
+    td = env.reset()
+    assert td["pixels"].shape == (224, 320, 3) and td["pixels"].dtype == torch.uint8
+    assert td["pixels"].float().std() > 10  # a real image, not a blank frame
+    assert td["lidar"].shape == (8, 180)
+    assert (td["lidar"] < 10).any()  # plants and ground are hit
+
+
+def test_straight_at_lane_centre_does_not_collide():
+    env = _clean_cylinders()
+    td = env.reset()
+    for _ in range(200):
+        td["action"] = STRAIGHT
+        td = env.step(td)["next"]
+        assert not td["done"], f"episode ended: collision {COLLISION_KINDS[int(td['info', 'collision_kind'])]}"
+    assert abs(float(td["info", "offset"])) < 0.05
+    assert float(td["info", "x_along_row"]) > 7.0  # ~0.9 m/s for 10 s
+    v = float(td["info", "velocity"][0])
+    assert 0.8 < v < 1.0  # the wheels track the commanded speed
+
+
+def test_full_left_turn_collides_with_a_kind():
+    env = _clean_cylinders()
+    td = env.reset()
+    for step in range(200):
+        td["action"] = torch.tensor([0.0, 1.0])
+        td = env.step(td)["next"]
+        if td["done"]:
+            break
+    assert bool(td["terminated"]), "a full left turn must end in a collision"
+    assert COLLISION_KINDS[int(td["info", "collision_kind"])] in ("plant", "lane")
+    assert step > 10  # not before the grace window
+    assert float(td["reward"]) < 1e-6  # the collision penalty gates the reward to ~0
+    assert td["info", "heading_error"] > 0  # it turned left
+
+
+def test_collision_reward_is_gated_to_zero():
+    assert paper_reward(np.array([0.9, 0.0]), np.array([0.9, 0.0]), False, 0.9) == pytest.approx(0.5)
+    assert paper_reward(np.array([0.9, 0.0]), np.array([0.9, 0.0]), True, 0.9) < 1e-12
+    slow = paper_reward(np.array([0.3, 0.0]), np.array([0.3, 0.0]), False, 0.9)
+    turning = paper_reward(np.array([0.9, 0.5]), np.array([0.9, 0.5]), False, 0.9)
+    assert slow == pytest.approx(np.exp(-10 * 0.36) / 2)
+    assert turning == pytest.approx(1 / (1 + np.exp(1.2 * 0.25)))
+
+
+def test_gap_flag_exactly_in_the_gap():
+    from lecrop_torchrl.baselines.oracle import oracle_policy
+
+    env = make_env(TASKS / "gap_row.yaml", perception="none", max_steps=None)
+    policy = oracle_policy()
+    td = env.reset()
+    seen = []
+    while True:
+        td = env.step(policy(td))["next"]
+        seen.append((float(td["info", "x_along_row"]), bool(td["info", "in_gap"][0]), bool(td["info", "in_gap"][1])))
+        if td["done"]:
+            break
+    x, left, right = map(np.array, zip(*seen, strict=True))
+    inside = (x >= 6.1) & (x <= 14.8)
+    away = np.abs(x - 6.1) > 0.01
+    away &= np.abs(x - 14.8) > 0.01
+    assert np.array_equal(left[away], inside[away])
+    assert not right.any()
+    assert inside.sum() > 100  # the robot really drove through the gap
+
+
+def test_same_seed_same_rollout_different_seed_different_field():
+    def rollout(seed):
+        env = make_env(TASKS / "field_flowering.yaml", seed=seed)
+        torch.manual_seed(0)
+        return env.rollout(20, break_when_any_done=False), env.base_env.task.field
+
+    a, fa = rollout(3)
+    b, fb = rollout(3)
+    c, fc = rollout(4)
+    assert (a["observation"] == b["observation"]).all()
+    assert (a["next", "info", "pose"] == b["next", "info", "pose"]).all()
+    assert np.array_equal(fa.x, fb.x)
+    assert not (len(fa.x) == len(fc.x) and np.allclose(fa.x, fc.x))
+    assert not torch.equal(a["observation"], c["observation"])
+
+
+def test_randomized_training_world_changes_every_episode():
+    env = make_env(TASKS / "train_cylinders.yaml")
+    env.reset()
+    first = env.base_env.task.field.x.copy()
+    env.reset()
+    assert not (len(first) == len(env.base_env.task.field.x) and np.allclose(first, env.base_env.task.field.x))
+
+
+def test_spawn_reset_keeps_field_and_centres_robot():
+    env = make_env(TASKS / "train_cylinders.yaml", max_steps=None)
+    env.reset()
+    field = env.base_env.task.field
+    td = env.reset(spawn_x=12.5)
+    assert env.base_env.task.field is field
+    assert float(td["info", "x_along_row"]) == pytest.approx(12.5, abs=1e-3)
+    assert float(td["info", "offset"]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_reverse_direction_frames():
+    env = make_env(TASKS / "gap_row.yaml", perception="none", direction=-1)
+    td = env.reset()
+    assert float(td["info", "x_along_row"]) == pytest.approx(0.3, abs=1e-3)
+    assert float(td["info", "pose"][0]) == pytest.approx(22.0 - 0.3, abs=1e-3)
+    assert abs(float(td["info", "heading_error"])) < 1e-6
+
+
+def _make_gap_env():
+    return make_env(TASKS / "gap_row.yaml")
+
+
+def test_serial_env():
+    env = SerialEnv(2, _make_gap_env)
+    td = env.rollout(5)
+    assert td["observation"].shape == (2, 5, 13442)
+    env.close()
+
+
+@pytest.mark.slow
+def test_parallel_env():
+    env = ParallelEnv(2, _make_gap_env)
+    env.set_seed(0)
+    td = env.rollout(5)
+    assert td["observation"].shape == (2, 5, 13442)
+    assert not torch.equal(td["observation"][0], td["observation"][1])  # workers are seeded apart
+    env.close()

@@ -1,0 +1,77 @@
+"""Keypoint geometry (known answers, round trip) and the analytic heatmap's response to gaps."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import TASKS
+
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, heatmap_argmax, render_heatmap, spatial_entropy
+from lecrop_torchrl.perception.keypoints import CameraModel, keypoints_from_pose, pose_from_keypoints
+
+CAM = CameraModel()
+
+
+def test_centred_pose_known_answer():
+    kp = keypoints_from_pose(0.0, 0.0, 0.75)
+    assert kp[0, 0] == pytest.approx(CAM.width / 2)  # VP on the centre column
+    assert kp[0, 1] == pytest.approx(CAM.height / 2 - CAM.focal * math.tan(math.radians(CAM.pitch_deg)))
+    assert kp[1, 0] + kp[2, 0] == pytest.approx(CAM.width)  # left and right intercepts mirror each other
+    assert kp[1, 1] == kp[2, 1] == CAM.bottom_v
+
+
+def test_heading_moves_vp_by_the_pinhole_formula():
+    psi = math.radians(8)
+    kp = keypoints_from_pose(0.0, psi, 0.75)
+    expected = CAM.width / 2 + CAM.focal * math.tan(psi) / math.cos(math.radians(CAM.pitch_deg))
+    assert kp[0, 0] == pytest.approx(expected, abs=1e-6)
+
+
+@pytest.mark.parametrize("offset", [-0.15, -0.05, 0.0, 0.08, 0.2])
+@pytest.mark.parametrize("heading_deg", [-15.0, -4.0, 0.0, 3.0, 12.0])
+def test_round_trip_pose_keypoints_pose(offset, heading_deg):
+    kp = keypoints_from_pose(offset, math.radians(heading_deg), 0.75)
+    for use in ("both", "left", "right"):
+        heading, off = pose_from_keypoints(kp, 0.75, use=use)
+        assert math.degrees(heading) == pytest.approx(heading_deg, abs=0.5)
+        assert off == pytest.approx(offset, abs=0.01)
+
+
+def test_env_keypoints_match_the_geometry_module():
+    env = make_env(TASKS / "train_cylinders.yaml", perception="none", terrain={"roughness": 0.0, "bump_height": 0.0})
+    td = env.reset(spawn_x=5.0)
+    kp = td["info", "keypoints"].numpy()
+    expected = keypoints_from_pose(0.0, 0.0, 0.75)
+    # the resting body sits a few mm off the nominal mount height: allow a pixel
+    assert np.abs(kp - expected).max() < 1.5
+
+
+def _row_stats(env, along):
+    td = env.reset(spawn_x=along)
+    h = td["heatmap"].numpy()
+    err = np.linalg.norm(heatmap_argmax(h) - td["info", "keypoints"].numpy(), axis=-1)
+    return spatial_entropy(h), err, td
+
+
+def test_heatmap_is_a_distribution():
+    rng = np.random.default_rng(0)
+    h = render_heatmap(keypoints_from_pose(0, 0, 0.75), np.zeros((2, 2)), np.ones(3), 0.0, rng)
+    assert h.shape == HEATMAP_SHAPE and h.dtype == np.float32
+    assert np.allclose(h.sum(axis=(1, 2)), 1.0, atol=1e-5)
+    assert (h > 0).all()
+
+
+def test_gap_makes_the_left_channel_diffuse_and_displaced():
+    env = make_env(TASKS / "gap_row.yaml", occluders={"density": 0.0, "size": 0.15}, degraded=[])
+    full = [_row_stats(env, x) for x in (2.0, 3.0, 17.0, 18.0)]
+    gap = [_row_stats(env, x) for x in (8.0, 9.5, 11.0, 12.0)]
+    assert all(bool(td["info", "in_gap"][0]) for *_, td in gap)
+    ent_full = np.mean([e for e, _, _ in full], axis=0)
+    ent_gap = np.mean([e for e, _, _ in gap], axis=0)
+    err_full = np.mean([k for _, k, _ in full], axis=0)
+    err_gap = np.mean([k for _, k, _ in gap], axis=0)
+    assert ent_gap[1] > ent_full[1] + 0.5  # left channel spreads out in the gap
+    assert err_gap[1] > err_full[1] + 8.0  # ... and its mode leaves the true keypoint (image pixels)
+    assert abs(ent_gap[2] - ent_full[2]) < 0.3  # right channel unchanged
+    assert err_gap[2] < 12.0 and err_full[2] < 12.0

@@ -1,0 +1,66 @@
+"""Recipes end to end with small settings: navigate (oracle), view_scenario."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+
+
+def _run(*args, cwd):
+    return subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.slow
+def test_navigate_oracle_crosses_the_gap(tmp_path):
+    out = tmp_path / "nav"
+    proc = _run(str(ROOT / "recipes" / "navigate.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}", "method=oracle",
+                "runs=2", f"out={out}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["num_runs"] == 2
+    assert summary["success_rate"] == 1.0 and summary["mean_collisions"] == 0.0
+    for run in summary["runs"]:
+        assert run["completed"] and run["distance"] > 20.0
+        assert set(run) >= {"collisions", "max_dist_without_collision", "distance", "failures"}
+    assert {r["direction"] for r in summary["runs"]} == {1, -1}
+    assert (out / "trajectory.png").stat().st_size > 10_000
+    assert "success rate 100.0%" in proc.stdout
+
+
+def test_navigate_counts_collisions_and_resets(tmp_path):
+    """A policy that always turns left collides repeatedly; the protocol resets and reaches the row end."""
+    import torch
+
+    from lecrop_torchrl.envs import make_env
+    from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+
+    env = make_env(ROOT / "tasks" / "train_cylinders.yaml", perception="none", max_steps=None, row_length=12.0)
+
+    def left(td):
+        td["action"] = torch.tensor([1.0, 0.6])
+        return td
+
+    r = run_field_protocol(env, left, max_steps=3000)
+    assert r.collisions >= 2
+    assert r.completed
+    xs = [f["x"] for f in r.failures]
+    assert xs == sorted(xs)  # each restart continues from the failure point
+    assert r.max_dist_without_collision < r.distance
+
+
+def test_unknown_method_is_a_clear_error():
+    from lecrop_torchrl.evaluation.methods import make_policy
+
+    with pytest.raises(ValueError, match="unknown method 'magic'.*oracle"):
+        make_policy("magic")
+
+
+def test_view_scenario_writes_pngs(tmp_path):
+    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+                "along=9", f"out={tmp_path}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "in_gap [ True False]" in proc.stdout
+    for name in ("topdown.png", "camera.png"):
+        assert (tmp_path / name).stat().st_size > 5_000

@@ -1,0 +1,118 @@
+"""Scenario schema: the shipped files load, malformed files are rejected naming the field, any path works."""
+
+import copy
+
+import pytest
+import yaml
+from conftest import SCENARIOS, TASKS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from lecrop_torchrl.envs import ScenarioError, load_scenario, make_env, scenario_from_dict
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_shipped_scenarios_load(name):
+    s = load_scenario(TASKS / f"{name}.yaml")
+    assert s.name == name
+    assert abs(sum(s.colors.values()) - 1) < 1e-9
+
+
+def test_gap_row_matches_the_paper():
+    s = load_scenario(TASKS / "gap_row.yaml")
+    (gap,) = s.gaps
+    assert gap.row == s.start_lane + 1  # the left row of the start lane
+    assert (gap.start, gap.end) == (6.1, 14.8)
+    assert s.row_spacing == 0.75
+    field = load_scenario(TASKS / "field_flowering.yaml")
+    assert field.row_length == 74.6
+    assert len(set(field.lanes)) == 3  # left border, centre, right border
+
+
+BASE = yaml.safe_load((TASKS / "gap_row.yaml").read_text())
+
+MALFORMED = [
+    ({"colour": 1}, "colour"),  # unknown field
+    ({"row_length": "long"}, "row_length"),  # wrong type
+    ({"row_spacing": 5.0}, "row_spacing"),  # out of range
+    ({"colors": {"green": 0.5, "red": 0.1, "blue": 0.1}}, "colors"),  # probabilities do not sum to 1
+    ({"gaps": [{"row": "left", "start": 6.1, "end": 40.0}]}, "gaps[0].end"),  # gap beyond the row
+    ({"gaps": [{"row": "left", "start": 9.0, "end": 3.0}]}, "gaps[0]"),  # start after end
+    ({"gaps": [{"row": "middle", "start": 1.0, "end": 2.0}]}, "gaps[0].row"),  # bad row name
+    ({"stage": "winter"}, "stage"),  # unknown stage
+    ({"plant_radius": [0.05, 0.01]}, "plant_radius"),  # min > max
+    ({"occluders": {"density": 0.1, "colour": 2}}, "occluders.colour"),  # unknown nested field
+    ({"start": {"lane": 17}}, "start.lane"),  # lane outside the field
+    ({"missing_plant_prob": -0.1}, "missing_plant_prob"),  # negative probability
+    ({"randomize": "yes"}, "randomize"),  # not a bool
+]
+
+
+@pytest.mark.parametrize(("change", "field"), MALFORMED, ids=[m[1] for m in MALFORMED])
+def test_malformed_scenarios_name_the_field(tmp_path, change, field):
+    raw = copy.deepcopy(BASE)
+    raw.update(change)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert str(path) in str(err.value)
+    assert f"'{field}'" in str(err.value)
+
+
+def test_missing_required_field_and_files(tmp_path):
+    raw = copy.deepcopy(BASE)
+    del raw["name"]
+    with pytest.raises(ScenarioError, match="'name': required"):
+        scenario_from_dict(raw)
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "nope.yaml")
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(ScenarioError, match="mapping"):
+        load_scenario(tmp_path / "list.yaml")
+
+
+def test_user_scenario_from_any_path(tmp_path):
+    raw = copy.deepcopy(BASE)
+    raw.update(name="mine", row_length=8.0, gaps=[{"row": "right", "start": 2.0, "end": 4.0}], degraded=[])
+    path = tmp_path / "sub" / "mine.yaml"
+    path.parent.mkdir()
+    path.write_text(yaml.safe_dump(raw))
+    env = make_env(path, perception="analytic")
+    td = env.rollout(5)
+    assert td["observation"].shape == (5, 13442)
+
+
+@st.composite
+def valid_scenarios(draw):
+    spacing = draw(st.floats(0.5, 1.2))
+    length = draw(st.floats(3.0, 12.0))
+    num_rows = draw(st.integers(2, 6))
+    g = draw(st.floats(0.0, 0.8))
+    r = draw(st.floats(0.0, 1.0 - g))
+    start = draw(st.floats(0.0, length - 1.0))
+    return {
+        "name": "generated", "stage": draw(st.sampled_from(["cylinders", "flowering", "harvested"])),
+        "row_spacing": spacing, "row_length": length, "num_rows": num_rows,
+        "plant_spacing": draw(st.floats(0.1, 0.6)), "plant_spacing_jitter": 0.0,
+        "lateral_jitter": draw(st.floats(0.0, 0.1)),
+        "plant_radius": [0.01, draw(st.floats(0.01, spacing / 5))], "plant_height": [0.3, 2.0],
+        "colors": {"green": g, "red": r, "blue": 1.0 - g - r},
+        "missing_plant_prob": draw(st.floats(0.0, 0.9)),
+        "gaps": [{"row": draw(st.sampled_from(["left", "right"])), "start": start,
+                  "end": draw(st.floats(start + 0.1, length))}],
+        "occluders": {"density": draw(st.floats(0.0, 1.0)), "size": 0.1},
+        "terrain": {"roughness": draw(st.floats(0.0, 0.02)), "bump_height": draw(st.floats(0.0, 0.05))},
+        "start": {"lane": draw(st.sampled_from(["left_border", "center", "right_border"])),
+                  "offset": draw(st.floats(-0.1, 0.1)), "heading": draw(st.floats(-10, 10))},
+        "randomize": draw(st.booleans()), "seed": draw(st.integers(0, 1000)),
+    }
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(valid_scenarios())
+def test_valid_scenarios_build_and_step(raw):
+    env = make_env(scenario_from_dict(raw), perception="analytic")
+    td = env.rollout(3, break_when_any_done=False)
+    assert td["observation"].shape == (3, 13442)
+    assert ((td["next", "reward"] > 0) & (td["next", "reward"] <= 1)).all()

@@ -10,6 +10,10 @@ max_steps_per_run: 20000  # guard against a stuck robot
 plot: true                # <out>/trajectory.png
 method_options: {}        # passed to the method's policy factory
 
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout
+
 hydra:
   run:
     dir: .

@@ -6,6 +6,10 @@ direction: 1
 seed: 0
 out: outputs/view
 
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout
+
 hydra:
   run:
     dir: .

@@ -30,16 +30,17 @@ class SurrogateParams:
     vp_jitter_gain: float = 6.0
     occlusion_weight: float = 0.8  # how much an occluded view removes evidence
     floor: float = 0.02  # uniform mass that every channel keeps
-    pixel_noise: float = 0.05  # multiplicative log-normal pixel noise
+    pixel_noise: float = 0.08  # multiplicative uniform pixel noise, +-8 %
 
 
-_ROWS, _COLS = np.meshgrid(np.arange(HEATMAP_SHAPE[1]) + 0.5, np.arange(HEATMAP_SHAPE[2]) + 0.5, indexing="ij")
+_ROW_C = (np.arange(HEATMAP_SHAPE[1]) + 0.5).astype(np.float32)  # pixel-centre coordinates
+_COL_C = (np.arange(HEATMAP_SHAPE[2]) + 0.5).astype(np.float32)
 
 
-def _gaussian(center: np.ndarray, sigma: float) -> np.ndarray:
-    u, v = center
-    g = np.exp(-((_COLS - u) ** 2 + (_ROWS - v) ** 2) / (2.0 * sigma**2))
-    return g / max(g.sum(), 1e-12)
+def _profiles(coord: np.ndarray, centers: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
+    """Normalised 1-D Gaussian profiles [K, len(coord)]."""
+    g = np.exp(-((coord[None, :] - centers[:, None]) ** 2) / (2.0 * sigmas[:, None] ** 2)).astype(np.float32)
+    return g / np.maximum(g.sum(axis=1, keepdims=True), 1e-12)
 
 
 def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibility: np.ndarray, occlusion: float,
@@ -52,28 +53,35 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
         visibility: [3] evidence in [0, 1] for each channel (near-field plant presence).
         occlusion: [0, 1] how much of the near view is covered by leaves.
         rng: the generator that draws the noise (seeded per step by the env).
+
+    Each channel mixes a sharp Gaussian at the jittered keypoint (weight = evidence) with a diffuse one
+    (around the VP for the VP channel, on the outer row for the row channels), keeps a uniform floor, and
+    gets multiplicative pixel noise. Gaussians are separable, so each is an outer product of normalised
+    1-D profiles and is normalised by construction (this runs every env step: ~0.2 ms).
     """
     p = params
     kp = np.asarray(keypoints, float) / IMAGE_TO_HEATMAP
     outer = np.asarray(outer_keypoints, float) / IMAGE_TO_HEATMAP
     evidence = np.clip(np.asarray(visibility, float) * (1.0 - p.occlusion_weight * occlusion), 0.0, 1.0)
-    out = np.empty(HEATMAP_SHAPE, np.float64)
+    lack = 1.0 - evidence
     limits = np.array([HEATMAP_SHAPE[2], HEATMAP_SHAPE[1]], float)
-    for c in range(3):
-        lack = 1.0 - evidence[c]
-        gain = p.vp_jitter_gain if c == 0 else p.jitter_gain
-        center = np.clip(kp[c] + rng.normal(0.0, p.jitter * (1.0 + gain * lack), 2), 0.0, limits)
-        sharp = _gaussian(center, p.sigma_sharp * (1.0 + p.sigma_gain * lack))
-        if c == 0:
-            diffuse = _gaussian(center, p.sigma_outer * 3.0)
-        else:
-            alt = np.clip(outer[c - 1] + rng.normal(0.0, 1.5, 2), 0.0, limits)
-            diffuse = _gaussian(alt, p.sigma_outer)
-        mix = evidence[c] * sharp + lack * diffuse
-        mix = (1.0 - p.floor) * mix / max(mix.sum(), 1e-12) + p.floor / mix.size
-        mix *= np.exp(rng.normal(0.0, p.pixel_noise, mix.shape))
-        out[c] = mix / mix.sum()
-    return out.astype(np.float32)
+    gains = np.array([p.vp_jitter_gain, p.jitter_gain, p.jitter_gain])
+    noise = rng.normal(0.0, 1.0, (5, 2))
+    sharp = np.clip(kp + noise[:3] * (p.jitter * (1.0 + gains * lack))[:, None], 0.0, limits)
+    alt = np.concatenate([sharp[:1], np.clip(outer + 1.5 * noise[3:], 0.0, limits)])
+    centers = np.concatenate([sharp, alt])
+    sigmas = np.concatenate([p.sigma_sharp * (1.0 + p.sigma_gain * lack),
+                             [3.0 * p.sigma_outer, p.sigma_outer, p.sigma_outer]])
+    weights = (1.0 - p.floor) * np.concatenate([evidence, lack])
+    gu = _profiles(_COL_C, centers[:, 0], sigmas) * weights[:, None].astype(np.float32)
+    gv = _profiles(_ROW_C, centers[:, 1], sigmas)
+    # sum over the two modes of each channel of outer(gv, gu): one batched matmul
+    both = np.stack([gv[:3], gv[3:]], axis=1)  # [3, 2, 56]
+    mix = np.matmul(both.transpose(0, 2, 1), np.stack([gu[:3], gu[3:]], axis=1))  # [3, 56, 80]
+    mix += np.float32(p.floor / mix[0].size)
+    mix *= rng.random(mix.shape, dtype=np.float32) * np.float32(2 * p.pixel_noise) + np.float32(1 - p.pixel_noise)
+    mix /= mix.sum(axis=(1, 2), keepdims=True)
+    return mix
 
 
 def spatial_entropy(heatmap: np.ndarray) -> np.ndarray:

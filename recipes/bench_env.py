@@ -1,0 +1,65 @@
+"""``bench.py section=env``: env steps/s, single and batched, with analytic heatmaps and with pixels."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from functools import partial
+
+import torch
+from torchrl.envs import ParallelEnv, SerialEnv
+
+from lecrop_torchrl.envs import make_env
+
+
+def _steps_per_s(env, steps: int, repeats: int) -> float:
+    """Median steps/s over ``repeats`` timed blocks of ``steps`` random-action steps (after a warm-up)."""
+    env.rollout(10, break_when_any_done=False)
+    rates = []
+    for _ in range(repeats):
+        td = env.reset()
+        n, t0 = 0, time.perf_counter()
+        while n < steps:
+            td = env.rand_action(td)
+            td = env.step(td)
+            n += td.batch_size.numel() or 1
+            done = td["next", "done"]
+            td = env.step_mdp(td) if hasattr(env, "step_mdp") else td["next"]
+            if done.any():
+                td = env.reset()
+        rates.append(n / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def run(options: dict) -> dict:
+    scenario = options.get("scenario", "tasks/train_cylinders.yaml")
+    steps, repeats = int(options.get("steps", 400)), int(options.get("repeats", 3))
+    torch.set_num_threads(int(options.get("threads", 1)))
+    factory = partial(make_env, scenario, max_steps=None)
+    cases = {
+        "single_analytic": lambda: factory(),
+        "single_pixels_224x320": lambda: factory(pixels=True),
+        "single_no_perception": lambda: factory(perception="none"),
+        "serial2_analytic": lambda: SerialEnv(2, factory),
+        "parallel2_analytic": lambda: ParallelEnv(2, factory),
+    }
+    results = {"scenario": scenario, "steps": steps, "repeats": repeats, "steps_per_s": {}}
+    for name, build in cases.items():
+        env = build()
+        try:
+            n = steps // 4 if "pixels" in name else steps
+            results["steps_per_s"][name] = round(_steps_per_s(env, n, repeats), 1)
+        finally:
+            env.close()
+    sps = results["steps_per_s"]
+    results["goals"] = {"single_analytic >= 1000": sps["single_analytic"] >= 1000,
+                        "single_pixels >= 60": sps["single_pixels_224x320"] >= 60}
+    return results
+
+
+def table(results: dict) -> str:
+    lines = [f"env steps/s on {results['scenario']} (median of {results['repeats']})"]
+    base = results["steps_per_s"]["single_analytic"]
+    for name, v in results["steps_per_s"].items():
+        lines.append(f"  {name:<24} {v:>9.1f}  x{v / base:.2f} vs single_analytic")
+    return "\n".join(lines)

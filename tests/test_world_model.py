@@ -185,3 +185,16 @@ def test_conv_encoder_option():
     agent = TdMpc2Agent(AgentConfig(**TINY, encoder="conv", heatmap_shape=(3, 56, 80)), 3 * 56 * 80 + 2, 2)
     td = agent.world_model.encode(TensorDict({"observation": torch.rand(2, 3 * 56 * 80 + 2)}, [2]))
     assert td["latent"].shape == (2, 32)
+
+
+def test_fast_simnorm_equals_torchrl_simplicial_normalization():
+    from torchrl.modules.models.tdmpc2 import SimplicialNormalization
+
+    from lecrop_torchrl.world_model import SimNorm
+
+    x = torch.randn(3, 5, 64, requires_grad=True)
+    ours, ref = SimNorm(8)(x), SimplicialNormalization(8)(x)
+    assert torch.allclose(ours, ref, atol=1e-6)
+    g1 = torch.autograd.grad((ours * torch.arange(64.0)).sum(), x)[0]
+    g2 = torch.autograd.grad((ref * torch.arange(64.0)).sum(), x)[0]
+    assert torch.allclose(g1, g2, atol=1e-6)

@@ -27,7 +27,11 @@ class FastMish(nn.Module):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x * torch.tanh(nn.functional.softplus(x))
+        if x.dtype == torch.float32:
+            return x * torch.tanh(nn.functional.softplus(x))
+        # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
+        xf = x.float()
+        return (xf * torch.tanh(nn.functional.softplus(xf))).to(x.dtype)
 
 
 def make_mlp(

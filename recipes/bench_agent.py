@@ -1,0 +1,273 @@
+"""Agent speed bench: our batched planner / learner vs TorchRL's stock TD-MPC2 parts, same config, one run.
+
+``run(options) -> dict`` is what ``recipes/bench.py section=agent`` calls; ``python
+recipes/bench_agent.py [key=value ...]`` runs it alone (prints a table, writes ``out=`` JSON).
+
+Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` torch threads):
+* ``plan_b1`` / ``plan_b16``: one planner call for 1 / 16 envs, ``paper`` config, observation
+  13442, action 2 — ours fp32, ours bf16 autocast, stock ``TdMpc2Planner`` (which loops over
+  envs in Python) on stock components built by TorchRL's own TD-MPC2 factories;
+* ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours vs stock
+  ``TdMpc2Loss`` with the same optimiser steps;
+* ``equivalence``: bf16 vs fp32 planner actions on the same states and seeds, against the
+  fp32 planner's own seed-to-seed spread (the stated tolerance: bf16 must not move actions
+  more than re-seeding fp32 does), on a trained checkpoint when ``checkpoint=`` is given.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import TdMpc2Planner
+from torchrl.objectives import TdMpc2Loss
+from torchrl.trainers.algorithms.configs.modules import (
+    _make_tdmpc2_policy_prior,
+    _make_tdmpc2_q_ensemble,
+    _make_tdmpc2_world_model,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "recipes"))
+
+from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
+from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, TdMpc2Learner, read_checkpoint  # noqa: E402
+
+DEFAULTS: dict[str, Any] = {
+    "threads": 2,
+    "obs_dim": 13442,
+    "action_dim": 2,
+    "reps": 10,
+    "stock_b16_reps": 2,
+    "update_batch": 256,
+    "checkpoint": None,  # a train_agent checkpoint for the equivalence check
+    "equiv_states": 32,
+    "equiv_seeds": 4,
+    "out": None,
+}
+
+
+def _agent_cfg(name: str) -> AgentConfig:
+    import yaml
+
+    return AgentConfig.from_dict(yaml.safe_load((ROOT / f"recipes/config/agent/{name}.yaml").read_text()))
+
+
+def _timeit(fn, reps: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) * 1e3)
+    return statistics.median(times)
+
+
+def build_stock(cfg: AgentConfig, obs_dim: int, action_dim: int):
+    """TorchRL's own TD-MPC2 components at ``cfg``'s sizes (its factories, nn.Mish, full-ensemble reduce)."""
+    wm = _make_tdmpc2_world_model(
+        observation_dim=obs_dim, action_dim=action_dim, latent_dim=cfg.latent_dim, encoder_dim=cfg.enc_dim,
+        encoder_depth=max(cfg.num_enc_layers - 1, 1), mlp_dim=cfg.mlp_dim, simnorm_dim=cfg.simnorm_dim,
+        num_bins=cfg.num_bins,
+    )
+    q = _make_tdmpc2_q_ensemble(latent_dim=cfg.latent_dim, action_dim=action_dim, mlp_dim=cfg.mlp_dim,
+                                num_q=cfg.num_q, num_bins=cfg.num_bins, dropout=cfg.q_dropout)
+    pi = _make_tdmpc2_policy_prior(latent_dim=cfg.latent_dim, action_dim=action_dim, mlp_dim=cfg.mlp_dim)
+    return wm, pi, q
+
+
+def stock_planner(cfg: AgentConfig, wm, pi, q, action_dim: int) -> TdMpc2Planner:
+    return TdMpc2Planner(wm, pi, q, horizon=cfg.horizon, discount=cfg.discount, num_samples=cfg.num_samples,
+                         num_elites=cfg.num_elites, num_pi_trajs=cfg.num_pi_trajs, iterations=cfg.iterations,
+                         min_std=cfg.min_std, max_std=cfg.max_std, temperature=cfg.temperature, action_dim=action_dim)
+
+
+def _batch(B: int, H: int, D: int, A: int) -> TensorDict:
+    return TensorDict(
+        {"observation": torch.rand(B, H, D), "action": torch.rand(B, H, A) * 2 - 1,
+         "next": {"observation": torch.rand(B, H, D), "reward": torch.rand(B, H, 1),
+                  "terminated": torch.zeros(B, H, 1, dtype=torch.bool)}},
+        [B, H],
+    )
+
+
+def stock_update_fn(cfg: AgentConfig, wm, pi, q, batch: TensorDict):
+    """The stock TdMpc2Loss with the optimiser sequence of TorchRL's TdMpc2OptimizationStepper."""
+    loss = TdMpc2Loss(wm, pi, q, horizon=cfg.horizon, discount=cfg.discount)
+    model_params = list(wm.parameters()) + list(q.q_params.values(True, True))
+    opt_m = torch.optim.Adam(model_params, lr=cfg.lr)
+    opt_a = torch.optim.Adam(pi.parameters(), lr=cfg.lr, eps=1e-5)
+
+    def step():
+        total, meta = loss.model_loss(batch)
+        opt_m.zero_grad(set_to_none=True)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(model_params, cfg.grad_clip_norm)
+        opt_m.step()
+        actor, _ = loss.actor_loss_from_latents(meta["actor_latents"])
+        opt_a.zero_grad(set_to_none=True)
+        actor.backward()
+        torch.nn.utils.clip_grad_norm_(pi.parameters(), cfg.grad_clip_norm)
+        opt_a.step()
+        q.soft_update_target(cfg.tau)
+
+    return step
+
+
+def _perturb(agent: TdMpc2Agent, seed: int = 0) -> None:
+    """Give a fresh agent non-trivial reward/Q heads (TD-MPC2 zero-initialises them)."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in agent.parameters():
+            p.add_(torch.randn(p.shape, generator=g) * 0.02)
+        for v in agent.q_ensemble.q_params.values(True, True):
+            v.add_(torch.randn(v.shape, generator=g) * 0.02)
+
+
+def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
+    """bf16 vs fp32 planner actions on the same states/seeds vs fp32's own seed-to-seed spread."""
+    source = "random-perturbed paper agent, random observations"
+    if opts.get("checkpoint"):
+        payload = read_checkpoint(opts["checkpoint"])
+        sig = payload["signature"]
+        agent = TdMpc2Agent(AgentConfig.from_dict(sig["agent"]), sig["obs_dim"], sig["action_dim"])
+        agent.load_state_dict(payload["agent"])
+        buf = payload["extra"].get("buffer")
+        obs = None
+        if buf is not None:
+            stored = buf["_storage"]["_storage"] if "_storage" in buf.get("_storage", {}) else None
+            if stored is not None:
+                obs = stored["observation"][: opts["equiv_states"]].float()
+        if obs is None:
+            obs = torch.randn(opts["equiv_states"], sig["obs_dim"])
+        source = f"checkpoint {opts['checkpoint']} ({'replay states' if buf is not None else 'random states'})"
+    else:
+        agent = TdMpc2Agent(_agent_cfg("paper"), opts["obs_dim"], opts["action_dim"])
+        _perturb(agent)
+        obs = torch.rand(opts["equiv_states"], opts["obs_dim"])
+    fp32 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False)
+    bf16 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, bf16=True)
+
+    def act(planner, seed):
+        torch.manual_seed(seed)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            out = planner(TensorDict({"observation": obs}, [len(obs)]))
+        return out["action"], out["next", "_tdmpc2_prev_mean"][:, 0]
+
+    d_bf16, d_seed, m_bf16, m_seed = [], [], [], []
+    for s in range(opts["equiv_seeds"]):
+        a32, m32 = act(fp32, s)
+        a16, m16 = act(bf16, s)
+        a32b, m32b = act(fp32, s + 1000)
+        d_bf16.append((a16 - a32).abs().mean().item())
+        d_seed.append((a32b - a32).abs().mean().item())
+        m_bf16.append((m16 - m32).abs().mean().item())
+        m_seed.append((m32b - m32).abs().mean().item())
+    res = {
+        "source": source,
+        "states": len(obs),
+        "seeds": opts["equiv_seeds"],
+        "action_mean_abs_diff_bf16_vs_fp32": statistics.mean(d_bf16),
+        "action_mean_abs_diff_fp32_reseeded": statistics.mean(d_seed),
+        "plan_mean_abs_diff_bf16_vs_fp32": statistics.mean(m_bf16),
+        "plan_mean_abs_diff_fp32_reseeded": statistics.mean(m_seed),
+    }
+    res["tolerance_rule"] = "bf16 action change <= fp32 re-seed action change"
+    res["passed"] = res["action_mean_abs_diff_bf16_vs_fp32"] <= res["action_mean_abs_diff_fp32_reseeded"]
+    return res
+
+
+def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Measure and return the figures (see module docstring)."""
+    opts = {**DEFAULTS, **(options or {})}
+    torch.set_num_threads(int(opts["threads"]))
+    torch.manual_seed(0)
+    cfg = _agent_cfg("paper")
+    D, A, reps = int(opts["obs_dim"]), int(opts["action_dim"]), int(opts["reps"])
+    ours = TdMpc2Agent(cfg, D, A)
+    _perturb(ours)
+    wm, pi, q = build_stock(cfg, D, A)
+    p32 = BatchedTdMpc2Planner(ours, expose_plan=True)
+    p16 = BatchedTdMpc2Planner(ours, expose_plan=True, bf16=True)
+    stock = stock_planner(cfg, wm, pi, q, A)
+    figures: dict[str, Any] = {"plan": {}, "update": {}}
+    for batch in (1, 16):
+        td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
+        row = {
+            "ours_fp32": _timeit(lambda: p32(td.clone()), reps),
+            "ours_bf16": _timeit(lambda: p16(td.clone()), reps),
+            "stock": _timeit(lambda: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
+        }
+        row["speedup_fp32_vs_stock"] = row["stock"] / row["ours_fp32"]
+        row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
+        figures["plan"][f"b{batch}"] = row
+    B = int(opts["update_batch"])
+    batch = _batch(B, cfg.horizon, D, A)
+    learner = TdMpc2Learner(ours)
+    row = {
+        "ours": _timeit(lambda: learner.update(batch), max(3, reps // 2), warmup=1),
+        "stock": _timeit(stock_update_fn(cfg, wm, pi, q, batch), max(3, reps // 2), warmup=1),
+    }
+    row["speedup_vs_stock"] = row["stock"] / row["ours"]
+    figures["update"][f"b{B}_h{cfg.horizon}"] = row
+    figures["equivalence"] = equivalence(opts)
+    figures["machine"] = {
+        "cpu": _cpu_name(),
+        "torch_threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "obs_dim": D,
+        "config": "paper",
+        "params_ours": ours.num_parameters(),
+    }
+    if opts.get("out"):
+        Path(opts["out"]).parent.mkdir(parents=True, exist_ok=True)
+        Path(opts["out"]).write_text(json.dumps(figures, indent=1))
+    return figures
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def format_table(fig: dict[str, Any]) -> str:
+    lines = [f"machine: {fig['machine']}", "", f"{'figure':<22}{'ours fp32':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"]
+    for k, r in fig["plan"].items():
+        lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+                     f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
+    for k, r in fig["update"].items():
+        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{'-':>12}{r['stock']:>12.1f}{r['speedup_vs_stock']:>9.2f}{'-':>9}")
+    e = fig["equivalence"]
+    lines.append(f"bf16 vs fp32 actions: mean |Δa| {e['action_mean_abs_diff_bf16_vs_fp32']:.4f} vs fp32 re-seed "
+                 f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']})")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    opts: dict[str, Any] = {}
+    for arg in argv if argv is not None else sys.argv[1:]:
+        key, _, value = arg.partition("=")
+        if key not in DEFAULTS:
+            raise SystemExit(f"bench_agent: unknown option {key!r}; known: {sorted(DEFAULTS)}")
+        opts[key] = value if key in ("checkpoint", "out") else int(value)
+    fig = run(opts)
+    print(format_table(fig))
+
+
+if __name__ == "__main__":
+    main()

@@ -24,15 +24,15 @@ from lecrop_torchrl.evaluation.methods import make_policy  # noqa: E402
 
 def navigate(cfg: DictConfig) -> dict:
     scenario = load_scenario(cfg.scenario)
-    policy, perception = make_policy(cfg.method, **OmegaConf.to_container(cfg.method_options))
-    perception = cfg.perception or perception
+    policy, spec = make_policy(cfg.method, **OmegaConf.to_container(cfg.method_options))
+    perception = cfg.perception or spec.perception
     results, envs = [], []
     t0 = time.time()
     for i in tqdm(range(cfg.runs), desc=f"{cfg.method} on {scenario.name}", unit="run"):
         direction = -1 if (cfg.alternate_direction and i % 2) else 1
         lane = scenario.lanes[i % len(scenario.lanes)]
-        env = make_env(scenario, perception=perception, seed=cfg.seed + i, lane=lane, direction=direction,
-                       max_steps=None)
+        env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=cfg.seed + i, lane=lane,
+                       direction=direction, max_steps=None)
         results.append(run_field_protocol(env, policy, max_steps=cfg.max_steps_per_run))
         envs.append(env)
     summary = summarize(results, method=cfg.method, scenario=scenario.name, scenario_file=str(cfg.scenario),

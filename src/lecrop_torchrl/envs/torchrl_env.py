@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
 from lecrop_torchrl.envs.crop_row import CropRow, make_environment
 from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
@@ -139,7 +139,8 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         overrides: scenario fields (e.g. ``row_length=10``) and env options (``lane``, ``direction``,
             ``max_steps`` (None: no step limit), ``v_target``, ``grace_steps``, ``max_distance``).
 
-    Returns a ``TransformedEnv`` whose ``observation`` is the flattened ``heatmap`` [3,56,80] (scaled, see
+    Returns a ``TransformedEnv`` (with TorchRL's ``InitTracker``: ``is_init`` marks the first step after
+    every reset) whose ``observation`` is the flattened ``heatmap`` [3,56,80] (scaled, see
     :data:`~lecrop_torchrl.envs.transforms.HEATMAP_OBS_SCALE`) followed by ``prev_action``: 13442 floats.
     """
     from lecrop_torchrl.envs.transforms import AnalyticHeatmap, ObservationVector, backbone_transform
@@ -167,7 +168,7 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         transforms.append(AnalyticHeatmap())
     if perception != "none":
         transforms.append(ObservationVector())
-    env = TransformedEnv(base)
+    env = TransformedEnv(base, InitTracker())  # "is_init": stateful policies reset on it
     for t in transforms:
         env.append_transform(t)
     if perception == "backbone" and not pixels:

@@ -213,7 +213,8 @@ class CropRow(base.Task):
     """Drive along the lane at ``v_target`` without touching plants or leaving the lane.
 
     ``spawn_x`` (metres along the row, set before a reset) restarts the robot at the lane centre there,
-    heading along the row, keeping the field: the paper's reset after a collision.
+    heading along the row, keeping the field: the paper's reset after a collision. ``spawn_offset`` and
+    ``spawn_heading`` (rad) place it off the centre line instead (used to render backbone training data).
     """
 
     def __init__(self, scenario: Scenario, *, lane: int | None = None, direction: int = 1, v_target: float = 0.9,
@@ -236,6 +237,7 @@ class CropRow(base.Task):
         self.rows = range(max(lo, 0), min(hi, scenario.num_rows - 1) + 1)
         self.field: Field | None = None
         self.spawn_x: float | None = None
+        self.spawn_offset, self.spawn_heading = 0.0, 0.0  # pose at spawn_x (m, rad); the lane centre by default
         self._streamer: PlantStreamer | None = None
         self._lidar: Lidar | None = None
 
@@ -260,8 +262,9 @@ class CropRow(base.Task):
             offset = self.random.uniform(*s.start["offset"])
             heading = math.radians(self.random.uniform(*s.start["heading"]))
         else:
-            along, offset, heading = float(np.clip(self.spawn_x, 0.0, s.row_length)), 0.0, 0.0
-        self.spawn_x = None
+            along = float(np.clip(self.spawn_x, 0.0, s.row_length))
+            offset, heading = self.spawn_offset, self.spawn_heading
+        self.spawn_x, self.spawn_offset, self.spawn_heading = None, 0.0, 0.0
         d = self.direction
         x = along if d > 0 else s.row_length - along
         y = s.lane_center(self.lane) + d * offset

@@ -42,7 +42,8 @@ class CropRowEnv(EnvBase):
     ``("info", k)`` ground truth (offset, heading_error, x_along_row, roll_pitch, pose, velocity, command,
     keypoints, outer_keypoints, visibility, occlusion, in_gap, collision_kind, wheel_saturation, noise_seed);
     ``("sensors", k)`` gyro, accelerometer, orientation, wheel_speed. ``env.reset(spawn_x=x)`` restarts at the
-    lane centre ``x`` metres along the row, keeping the field (the paper's reset after a collision).
+    lane centre ``x`` metres along the row, keeping the field (the paper's reset after a collision);
+    ``spawn_offset`` (m) and ``spawn_heading`` (rad) move that spawn pose off the centre line.
     """
 
     def __init__(self, scenario: Scenario, *, pixels: bool = False, lidar: bool = False, seed: int = 0,
@@ -91,9 +92,10 @@ class CropRowEnv(EnvBase):
         return TensorDict(out, batch_size=[], device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, spawn_x: float | None = None,
-               **kwargs) -> TensorDictBase:
+               spawn_offset: float = 0.0, spawn_heading: float = 0.0, **kwargs) -> TensorDictBase:
         if spawn_x is not None:
             self.task.spawn_x = float(spawn_x)
+            self.task.spawn_offset, self.task.spawn_heading = float(spawn_offset), float(spawn_heading)
         ts = self._dm_env.reset()
         td = self._to_tensordict(ts.observation)
         false = torch.zeros(1, dtype=torch.bool, device=self.device)

@@ -77,18 +77,11 @@ class ObservationVector(Transform):
         return observation_spec
 
 
-class BackboneWeightsMissing(FileNotFoundError):
-    """No trained RowFollowNet weights at the expected path."""
+def backbone_transform(path: str | Path | None = None, device="cpu", bf16: bool = False) -> Transform:
+    """The frozen RowFollowNet ``pixels -> heatmap`` transform from the shipped weights (or ``path``).
 
+    Raises :class:`~lecrop_torchrl.perception.backbone.CheckpointError` naming the path when the weights are
+    missing or corrupt."""
+    from lecrop_torchrl.perception.backbone import BackboneHeatmap
 
-def backbone_transform(path: str | Path | None = None, device="cpu") -> Transform:
-    """The RowFollowNet ``pixels -> heatmap`` transform from shipped weights (the backbone issue)."""
-    path = Path(path) if path is not None else BACKBONE_DIR
-    weights = path / "model.pt" if path.is_dir() or not path.suffix else path
-    if not weights.is_file():
-        raise BackboneWeightsMissing(
-            f"no backbone weights yet: {weights} does not exist. Train them with recipes/train_backbone.py "
-            f"(the RowFollowNet issue) or use perception='analytic'.")
-    from lecrop_torchrl.perception.backbone import BackboneHeatmap  # noqa: F401  (lands with the backbone issue)
-
-    return BackboneHeatmap.from_checkpoint(weights, device=device)
+    return BackboneHeatmap.from_checkpoint(BACKBONE_DIR if path is None else path, device=device, bf16=bf16)

@@ -11,6 +11,9 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
+from lecrop_torchrl.baselines.common import default_visual_perception
+from lecrop_torchrl.baselines.cropfollow import cfpp_policy, cfpp_sampling_policy
+from lecrop_torchrl.baselines.crow import crow_policy
 from lecrop_torchrl.baselines.oracle import oracle_policy
 
 
@@ -26,6 +29,14 @@ class MethodSpec:
 
 METHODS: dict[str, MethodSpec] = {
     "oracle": MethodSpec("none", oracle_policy, description="privileged tracking of the true offset and heading"),
+    # G1/G2 read the backbone heatmaps as in the paper; until checkpoints/rowfollownet/model.pt exists they
+    # default to the analytic surrogate (the factory prints a warning; navigate.py perception=... forces one).
+    "cfpp": MethodSpec(default_visual_perception(), cfpp_policy,
+                       description="G1 CropFollow++: argmax keypoints -> heading/offset -> unicycle MPC"),
+    "cfpp_sampling": MethodSpec(default_visual_perception(), cfpp_sampling_policy,
+                                description="G2 CropFollow++ keypoints -> MPPI (Gaussian sampling) on the unicycle"),
+    "crow": MethodSpec("none", crow_policy, lidar=True,
+                       description="G3 CROW-style LiDAR: 3x3 m odometry window, RANSAC row lines, unicycle MPC"),
 }
 
 

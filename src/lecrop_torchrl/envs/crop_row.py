@@ -381,7 +381,10 @@ class CropRow(base.Task):
             return 0.0
         lo, hi = sorted((self._world_x(cam_along), self._world_x(cam_along + 1.2)))
         plant = f.leaf_plant
-        near = f.leaf_occludes & (f.x[plant] >= lo) & (f.x[plant] <= hi) & np.isin(f.row[plant], (left_row, right_row))
+        lane_y = self.scenario.lane_center(self.lane)
+        into_lane = np.sign(np.sin(f.leaf_yaw)) == np.sign(lane_y - f.y[plant])
+        near = (f.leaf_occludes & into_lane & (f.x[plant] >= lo) & (f.x[plant] <= hi)
+                & np.isin(f.row[plant], (left_row, right_row)))
         return float(1.0 - math.exp(-f.leaf_length[near].sum() / 0.4))
 
 

@@ -1,0 +1,70 @@
+"""Train RowFollowNet on the field-like stages only and ship it (weights + manifest with metrics).
+
+    python recipes/make_backbone_data.py
+    python recipes/train_backbone.py minutes=40
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import torch  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone  # noqa: E402
+from lecrop_torchrl.perception.dataset import load_split  # noqa: E402
+from lecrop_torchrl.perception.metrics import evaluate  # noqa: E402
+from lecrop_torchrl.perception.training import predict, train  # noqa: E402
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def print_metrics(metrics: dict) -> None:
+    print(f"{'stage/condition':<22} {'frames':>6} {'kp err med/p90 [hm px]':>24} {'heading err med':>16} "
+          f"{'offset err med':>15} {'entropy VP/L/R':>18}")
+    for key, m in metrics.items():
+        ent = "/".join(f"{m[f'entropy_{c}']['median']:.2f}" for c in ("vanishing_point", "left_row", "right_row"))
+        print(f"{key:<22} {m['frames']:>6} {m['kp_err_px_all']['median']:>11.2f} / {m['kp_err_px_all']['p90']:<10.2f} "
+              f"{m['heading_err_deg']['median']:>13.2f} deg {100 * m['offset_err_m']['median']:>11.1f} cm {ent:>18}")
+
+
+@hydra.main(config_path="config", config_name="train_backbone", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(cfg.threads)
+    train_data = load_split(cfg.data, "train", tuple(cfg.train_stages))
+    heldout = load_split(cfg.data, "heldout", tuple(cfg.eval_stages))
+    print(f"train frames {len(train_data['images'])}, held-out frames {len(heldout['images'])}")
+    model = RowFollowNet(width=cfg.model.width, head=cfg.model.head, input_size=tuple(cfg.model.input_size))
+    t0 = time.time()
+    history = train(model, train_data, minutes=cfg.minutes, batch_size=cfg.batch_size, lr=cfg.lr,
+                    weight_decay=cfg.weight_decay, sigma=cfg.sigma, bf16=cfg.bf16, seed=cfg.seed,
+                    log=lambda e, loss: print(f"epoch {e}: loss {loss:.4f}"))
+    train_s = time.time() - t0
+    metrics = evaluate(predict(model, heldout["images"], bf16=False), heldout)
+    print_metrics(metrics)
+    manifest = {
+        "config": OmegaConf.to_container(cfg, resolve=True), "commit": _commit(),
+        "training_seconds": round(train_s, 1), "history": history,
+        "train_frames": int(len(train_data["images"])), "heldout_frames": int(len(heldout["images"])),
+        "parameters": int(sum(p.numel() for p in model.parameters())),
+        "metrics_heldout": metrics, "machine": {"cpus": os.cpu_count(), "torch": torch.__version__},
+        "data_manifest": json.loads((Path(cfg.data) / "manifest.json").read_text())["config"],
+    }
+    path = save_backbone(model, cfg.out, manifest)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) in {train_s / 60:.1f} min of training")
+
+
+if __name__ == "__main__":
+    main()

@@ -325,20 +325,22 @@ class CropRow(base.Task):
     def get_observation(self, physics: Physics):
         s, d = self.scenario, self.direction
         pose = physics.robot_pose()
-        along = physics.along_row()
+        along = pose[0] if d > 0 else s.row_length - pose[0]
         left_row, right_row = (self.lane + 1, self.lane) if d > 0 else (self.lane, self.lane + 1)
         cam_pos, cam_rot = physics.camera_pose_lane()
         half = s.row_spacing / 2
         kps = row_keypoints(cam_pos, cam_rot, np.array([half, -half, 3 * half, -3 * half]), ROBOT.camera)
         cam_along = along + ROBOT.camera.mount_x
+        yaw = pose[2] - (0.0 if d > 0 else math.pi)
+        vel = physics.data.qvel
         obs = collections.OrderedDict()
         obs["prev_action"] = unscale_action(self.cmd)
-        obs["offset"] = physics.lateral_offset()
-        obs["heading_error"] = physics.heading_error()
+        obs["offset"] = d * (pose[1] - physics.lane_y)
+        obs["heading_error"] = math.atan2(math.sin(yaw), math.cos(yaw))
         obs["x_along_row"] = along
         obs["roll_pitch"] = physics.roll_pitch()
         obs["pose"] = pose
-        obs["velocity"] = physics.body_velocity()
+        obs["velocity"] = np.array([vel[0] * math.cos(pose[2]) + vel[1] * math.sin(pose[2]), vel[5]])
         obs["command"] = self.cmd.copy()
         obs["keypoints"] = kps[:3]
         obs["outer_keypoints"] = kps[3:]

@@ -71,14 +71,12 @@ def row_keypoints(cam_pos: np.ndarray, cam_rot: np.ndarray, row_y: np.ndarray, c
     """Keypoints [1 + len(row_y), 2]: the VP, then the bottom-edge intercept of each ground row line ``y``."""
     d = cam_rot.T @ np.array([1.0, 0.0, 0.0])  # row direction in camera coordinates
     vp = np.array([cam.width / 2 + cam.focal * d[0] / d[2], cam.height / 2 + cam.focal * d[1] / d[2]])
-    out = [vp]
-    for y in np.atleast_1d(row_y):
-        # A point on the row line near the camera; the projected line joins it to the VP.
-        near = project(np.array([[cam_pos[0] + 1.0, y, 0.0]]), cam_pos, cam_rot, cam)[0]
-        dv = near[1] - vp[1]
-        t = (cam.bottom_v - vp[1]) / dv if abs(dv) > 1e-9 else 0.0
-        out.append(vp + t * (near - vp))
-    return np.stack(out)
+    ys = np.atleast_1d(np.asarray(row_y, float))
+    # A point on each row line 1 m ahead of the camera; each projected line joins it to the VP.
+    near = project(np.stack([np.full_like(ys, cam_pos[0] + 1.0), ys, np.zeros_like(ys)], 1), cam_pos, cam_rot, cam)
+    dv = near[:, 1] - vp[1]
+    t = np.where(np.abs(dv) > 1e-9, (cam.bottom_v - vp[1]) / np.where(np.abs(dv) > 1e-9, dv, 1.0), 0.0)
+    return np.concatenate([vp[None], vp + t[:, None] * (near - vp)])
 
 
 def keypoints_from_pose(offset: float, heading: float, row_spacing: float, cam: CameraModel = CameraModel()) -> np.ndarray:

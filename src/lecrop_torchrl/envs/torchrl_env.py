@@ -167,7 +167,7 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         pixels_needed = pixels
     base = CropRowEnv(scenario, pixels=pixels_needed, lidar=lidar, seed=seed, device=device, **options)
     if perception == "analytic":
-        transforms.append(AnalyticHeatmap())
+        transforms.append(AnalyticHeatmap(stage=scenario.stage))
     if perception != "none":
         transforms.append(ObservationVector())
     env = TransformedEnv(base, InitTracker())  # "is_init": stateful policies reset on it

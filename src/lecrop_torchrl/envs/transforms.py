@@ -10,7 +10,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
-from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, render_heatmap
+from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, SurrogateParams, render_heatmap, surrogate_params
 
 HEATMAP_OBS_SCALE = HEATMAP_SHAPE[1] * HEATMAP_SHAPE[2] / 100.0
 """The observation carries ``heatmap * 44.8``: a linear rescaling (nothing of the distribution is lost) that
@@ -28,11 +28,9 @@ class AnalyticHeatmap(Transform):
     from the env's per-step ``("info", "noise_seed")``, so rollouts are reproducible from the env seed and
     the transform works unchanged inside batched envs."""
 
-    def __init__(self, params=None):
+    def __init__(self, params: SurrogateParams | None = None, stage: str = "flowering"):
         super().__init__(in_keys=list(_ANALYTIC_IN), out_keys=["heatmap"])
-        from lecrop_torchrl.perception.analytic import SurrogateParams
-
-        self.params = params or SurrogateParams()
+        self.params = params or surrogate_params(stage)
 
     def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
         kp, outer, vis, occ, seed = (tensordict.get(k).cpu().numpy() for k in _ANALYTIC_IN)

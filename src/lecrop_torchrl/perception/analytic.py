@@ -11,8 +11,10 @@ The constants here are calibrated against the trained backbone in the backbone i
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 HEATMAP_SHAPE = (3, 56, 80)  # channels, rows, cols
 IMAGE_TO_HEATMAP = 4.0  # the camera image (224x320) is 4x the heatmap grid
@@ -31,6 +33,20 @@ class SurrogateParams:
     occlusion_weight: float = 0.8  # how much an occluded view removes evidence
     floor: float = 0.02  # uniform mass that every channel keeps
     pixel_noise: float = 0.08  # multiplicative uniform pixel noise, +-8 %
+    evidence_scale: float = 1.0  # domain factor: how well the backbone reads this stage at all
+
+
+CALIBRATED = Path(__file__).with_name("surrogate_calibrated.yaml")
+
+
+def surrogate_params(stage: str) -> SurrogateParams:
+    """The surrogate's parameters for a stage: calibrated against the backbone when
+    ``surrogate_calibrated.yaml`` exists (``recipes/calibrate_surrogate.py``), else the defaults."""
+    if CALIBRATED.is_file():
+        table = yaml.safe_load(CALIBRATED.read_text()) or {}
+        if stage in table.get("stages", {}):
+            return SurrogateParams(**table["stages"][stage])
+    return SurrogateParams()
 
 
 _ROW_C = (np.arange(HEATMAP_SHAPE[1]) + 0.5).astype(np.float32)  # pixel-centre coordinates
@@ -62,7 +78,8 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
     p = params
     kp = np.asarray(keypoints, float) / IMAGE_TO_HEATMAP
     outer = np.asarray(outer_keypoints, float) / IMAGE_TO_HEATMAP
-    evidence = np.clip(np.asarray(visibility, float) * (1.0 - p.occlusion_weight * occlusion), 0.0, 1.0)
+    evidence = np.clip(p.evidence_scale * np.asarray(visibility, float) * (1.0 - p.occlusion_weight * occlusion),
+                       0.0, 1.0)
     lack = 1.0 - evidence
     limits = np.array([HEATMAP_SHAPE[2], HEATMAP_SHAPE[1]], float)
     gains = np.array([p.vp_jitter_gain, p.jitter_gain, p.jitter_gain])

@@ -1,0 +1,92 @@
+"""Calibrate the analytic surrogate against the trained RowFollowNet on the same held-out states.
+
+    python recipes/calibrate_surrogate.py
+
+Writes ``src/lecrop_torchrl/perception/surrogate_calibrated.yaml`` (loaded by ``make_env(perception=
+"analytic")``) and the comparison table/figure under ``docs/results/surrogate_calibration.*``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import yaml  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from lecrop_torchrl.perception.analytic import CALIBRATED, SurrogateParams  # noqa: E402
+from lecrop_torchrl.perception.backbone import load_backbone  # noqa: E402
+from lecrop_torchrl.perception.calibration import (  # noqa: E402
+    SEARCH, calibrate, comparison_rows, condition_stats, surrogate_heatmaps,
+)
+from lecrop_torchrl.perception.dataset import load_split  # noqa: E402
+from lecrop_torchrl.perception.training import predict  # noqa: E402
+
+
+def _plot(rows: list[dict], path: Path):
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.2))
+    labels = [f"{r['stage'][:4]}/{r['condition'][:4]}/{r['channel'][:4]}" for r in rows]
+    x = np.arange(len(rows))
+    for ax, key, title in ((axes[0], "entropy", "median spatial entropy [nats]"),
+                           (axes[1], "kp_err", "median keypoint error [heatmap px]")):
+        ax.bar(x - 0.2, [r[f"{key}_backbone"] for r in rows], 0.4, label="backbone")
+        ax.bar(x + 0.2, [r[f"{key}_surrogate"] for r in rows], 0.4, label="surrogate (calibrated)")
+        ax.set_xticks(x, labels, rotation=90, fontsize=6)
+        ax.set_title(title)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+@hydra.main(config_path="config", config_name="calibrate_surrogate", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(cfg.threads)
+    model = load_backbone(cfg.weights)
+    table, rows, report = {"stages": {}}, [], {}
+    for stage in cfg.stages:
+        data = load_split(cfg.data, "heldout", (stage,))
+        backbone = predict(model, data["images"])
+        ref = condition_stats(backbone, data)
+        before = condition_stats(surrogate_heatmaps(data, SurrogateParams()), data)
+        bar = tqdm(total=cfg.rounds * sum(len(v) for v in SEARCH.values()), desc=f"calibrating {stage}")
+        params, score = calibrate(backbone, data, rounds=cfg.rounds, progress=lambda: bar.update(1))
+        bar.close()
+        after = condition_stats(surrogate_heatmaps(data, params), data)
+        table["stages"][stage] = dataclasses.asdict(params)
+        stage_rows = comparison_rows(ref, after, stage)
+        rows += stage_rows
+        worst = max(max(abs(r["entropy_ratio"] - 1), abs(r["kp_err_ratio"] - 1)) for r in stage_rows)
+        report[stage] = {"frames": int(len(data["images"])), "worst_log_ratio": round(score, 3),
+                         "worst_relative_deviation": round(worst, 3), "within_25pct": bool(worst <= 0.25),
+                         "default_rows": comparison_rows(ref, before, stage)}
+        print(f"{stage}: worst relative deviation {worst:.1%} ({'within' if worst <= 0.25 else 'outside'} 25 %)")
+    CALIBRATED.write_text("# written by recipes/calibrate_surrogate.py: surrogate parameters per stage\n"
+                          + yaml.safe_dump(table, sort_keys=True))
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    (out.with_suffix(".json")).write_text(json.dumps({"rows": rows, "stages": report, "params": table}, indent=2))
+    lines = ["| stage | condition | channel | frames | entropy backbone | entropy surrogate | kp err backbone | "
+             "kp err surrogate | entropy ratio | kp err ratio |", "|" + "---|" * 10]
+    lines += [f"| {r['stage']} | {r['condition']} | {r['channel']} | {r['frames']} | {r['entropy_backbone']} | "
+              f"{r['entropy_surrogate']} | {r['kp_err_backbone']} | {r['kp_err_surrogate']} | {r['entropy_ratio']} | "
+              f"{r['kp_err_ratio']} |" for r in rows]
+    (out.with_suffix(".md")).write_text("\n".join(lines) + "\n")
+    _plot(rows, out.with_suffix(".png"))
+    print(f"wrote {CALIBRATED} and {out}.{{json,md,png}}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,18 @@
+# recipes/calibrate_surrogate.py: tune the analytic heatmaps to the trained backbone, per stage.
+data: outputs/backbone_data
+weights: checkpoints/rowfollownet
+stages: [flowering, harvested, cylinders]
+rounds: 3
+out: docs/results/surrogate_calibration
+threads: 2
+
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,106 @@
+"""Calibrating the analytic surrogate against the trained backbone on the same rendered states.
+
+For every held-out frame we have the backbone's heatmap and the ground truth the surrogate needs
+(keypoints, visibility, occlusion). Per stage we search the surrogate's parameters (coordinate descent on
+a small grid) so that, in each condition (full row, gap, occlusion) and channel, its median spatial
+entropy and median keypoint error match the backbone's; the goal is every ratio within 25 %.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from lecrop_torchrl.perception.analytic import SurrogateParams, render_heatmap, spatial_entropy
+from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of
+from lecrop_torchrl.perception.keypoints import CHANNELS
+from lecrop_torchrl.perception.metrics import keypoint_errors
+
+SEARCH = {
+    "evidence_scale": [0.3, 0.5, 0.7, 0.85, 1.0],
+    "sigma_sharp": [0.8, 1.1, 1.4, 1.8, 2.4, 3.2],
+    "sigma_gain": [0.5, 1.0, 2.0, 3.0, 5.0],
+    "sigma_outer": [2.0, 3.0, 4.0, 6.0, 9.0],
+    "jitter": [0.1, 0.3, 0.6, 1.0, 1.6, 2.5],
+    "jitter_gain": [0.0, 1.0, 2.0, 4.0, 8.0],
+    "vp_jitter_gain": [0.0, 2.0, 4.0, 6.0, 10.0],
+    "occlusion_weight": [0.0, 0.2, 0.4, 0.6, 0.8],
+    "floor": [0.005, 0.02, 0.05, 0.1, 0.2, 0.35],
+}
+
+
+def outer_keypoints(keypoints: np.ndarray) -> np.ndarray:
+    """Bottom intercepts of the rows beyond the left/right rows [N,2,2], extrapolated one row spacing
+    (the intercept is affine in the row's lateral position along the image bottom line)."""
+    kp = np.asarray(keypoints, float)
+    left, right = kp[:, 1], kp[:, 2]
+    return np.stack([left + (left - right), right + (right - left)], 1)
+
+
+def surrogate_heatmaps(data: dict, params: SurrogateParams, seed: int = 0) -> np.ndarray:
+    """Surrogate heatmaps [N,3,56,80] for the frames of ``data``."""
+    outer = outer_keypoints(data["keypoints"])
+    rng = np.random.default_rng(seed)
+    return np.stack([render_heatmap(data["keypoints"][i], outer[i], data["visibility"][i],
+                                    float(data["occlusion"][i]), rng, params) for i in range(len(outer))])
+
+
+def condition_stats(heatmaps: np.ndarray, data: dict) -> dict:
+    """Median entropy and keypoint error per condition and channel: {cond: {"entropy": [3], "kp_err": [3]}}."""
+    ent = spatial_entropy(np.asarray(heatmaps, np.float64))
+    err = keypoint_errors(heatmaps, data["keypoints"])
+    cond = condition_of(data["visibility"], data["occlusion"])
+    out = {}
+    for ci, name in enumerate(CONDITIONS):
+        m = cond == ci
+        if m.sum() >= 5:
+            out[name] = {"entropy": np.median(ent[m], 0), "kp_err": np.median(err[m], 0), "frames": int(m.sum())}
+    return out
+
+
+def mismatch(sur: dict, ref: dict) -> float:
+    """Worst |log ratio| of the surrogate's medians to the backbone's (keypoint errors floored at 0.5 px)."""
+    worst = 0.0
+    for cond, r in ref.items():
+        s = sur[cond]
+        worst = max(worst, float(np.abs(np.log(s["entropy"] / r["entropy"])).max()),
+                    float(np.abs(np.log(np.maximum(s["kp_err"], 0.5) / np.maximum(r["kp_err"], 0.5))).max()))
+    return worst
+
+
+def calibrate(backbone_heatmaps: np.ndarray, data: dict, rounds: int = 3, start: SurrogateParams | None = None,
+              progress=None) -> tuple[SurrogateParams, float]:
+    """Coordinate search of :data:`SEARCH` minimising :func:`mismatch` for one stage's frames."""
+    ref = condition_stats(backbone_heatmaps, data)
+    best = start or SurrogateParams()
+    best_score = mismatch(condition_stats(surrogate_heatmaps(data, best), data), ref)
+    for _ in range(rounds):
+        improved = False
+        for name, values in SEARCH.items():
+            for v in values:
+                cand = dataclasses.replace(best, **{name: v})
+                score = mismatch(condition_stats(surrogate_heatmaps(data, cand), data), ref)
+                if progress is not None:
+                    progress()
+                if score < best_score - 1e-4:
+                    best, best_score, improved = cand, score, True
+        if not improved:
+            break
+    return best, best_score
+
+
+def comparison_rows(backbone: dict, surrogate: dict, stage: str) -> list[dict]:
+    """Rows of the committed comparison table (one per condition and channel)."""
+    rows = []
+    for cond, b in backbone.items():
+        s = surrogate[cond]
+        for c, ch in enumerate(CHANNELS):
+            rows.append({
+                "stage": stage, "condition": cond, "channel": ch, "frames": b["frames"],
+                "entropy_backbone": round(float(b["entropy"][c]), 3), "entropy_surrogate": round(float(s["entropy"][c]), 3),
+                "kp_err_backbone": round(float(b["kp_err"][c]), 3), "kp_err_surrogate": round(float(s["kp_err"][c]), 3),
+                "entropy_ratio": round(float(s["entropy"][c] / b["entropy"][c]), 3),
+                "kp_err_ratio": round(float(max(s["kp_err"][c], 0.5) / max(b["kp_err"][c], 0.5)), 3),
+            })
+    return rows

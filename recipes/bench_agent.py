@@ -213,11 +213,14 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     B = int(opts["update_batch"])
     batch = _batch(B, cfg.horizon, D, A)
     learner = TdMpc2Learner(ours)
+    learner16 = TdMpc2Learner(ours, bf16=True)
     row = {
         "ours": _timeit(lambda: learner.update(batch), max(3, reps // 2), warmup=1),
+        "ours_bf16": _timeit(lambda: learner16.update(batch), max(3, reps // 2), warmup=1),
         "stock": _timeit(stock_update_fn(cfg, wm, pi, q, batch), max(3, reps // 2), warmup=1),
     }
     row["speedup_vs_stock"] = row["stock"] / row["ours"]
+    row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
     figures["update"][f"b{B}_h{cfg.horizon}"] = row
     figures["equivalence"] = equivalence(opts)
     figures["machine"] = {
@@ -251,7 +254,8 @@ def format_table(fig: dict[str, Any]) -> str:
         lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
                      f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
     for k, r in fig["update"].items():
-        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{'-':>12}{r['stock']:>12.1f}{r['speedup_vs_stock']:>9.2f}{'-':>9}")
+        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+                     f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
     e = fig["equivalence"]
     lines.append(f"bf16 vs fp32 actions: mean |Δa| {e['action_mean_abs_diff_bf16_vs_fp32']:.4f} vs fp32 re-seed "
                  f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']})")

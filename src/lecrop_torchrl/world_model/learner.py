@@ -14,6 +14,7 @@ ensemble is regressed on those *imagined* latents ``z_0..z_{H-1}`` toward TD tar
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Any
 
@@ -38,9 +39,11 @@ class TdMpc2Learner:
     ``grad_clip_norm``; target Q members are Polyak-averaged with ``tau`` after each update.
     """
 
-    def __init__(self, agent: TdMpc2Agent) -> None:
+    def __init__(self, agent: TdMpc2Agent, *, bf16: bool = False) -> None:
         cfg = agent.cfg
         self.agent = agent
+        #: run the forward passes under ``torch.autocast(cpu, bfloat16)`` (losses reduced in fp32)
+        self.bf16 = bf16
         self.loss = TdMpc2Loss(
             agent.world_model,
             agent.policy_prior,
@@ -63,6 +66,11 @@ class TdMpc2Learner:
         self.optim_actor = torch.optim.Adam(agent.policy_prior.parameters(), lr=cfg.lr, eps=1e-5)
         self.num_updates = 0
 
+    def _autocast(self):
+        if self.bf16:
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
     def _check(self, name: str, value: torch.Tensor) -> None:
         if not torch.isfinite(value).all():
             raise NonFiniteLossError(
@@ -81,7 +89,9 @@ class TdMpc2Learner:
                     "parameters were left at their last finite values"
                 )
         try:
-            model_loss, meta = self.loss.model_loss(batch)
+            with self._autocast():
+                model_loss, meta = self.loss.model_loss(batch)
+            model_loss = model_loss.float()
         except RuntimeError as err:
             # TorchRL's symlog_two_hot casts NaN targets to an out-of-range bin index and
             # scatter_ raises instead of returning NaN: report it as the divergence it is.
@@ -100,7 +110,9 @@ class TdMpc2Learner:
         self.optim_model.step()
 
         # Dyna-style policy learning on the imagined latent rollout of the model step.
-        actor_loss, actor_meta = self.loss.actor_loss_from_latents(meta["actor_latents"])
+        with self._autocast():
+            actor_loss, actor_meta = self.loss.actor_loss_from_latents(meta["actor_latents"].float())
+        actor_loss = actor_loss.float()
         self._check("actor loss", actor_loss)
         self.optim_actor.zero_grad(set_to_none=True)
         actor_loss.backward()

@@ -64,3 +64,16 @@ def test_view_scenario_writes_pngs(tmp_path):
     assert "in_gap [ True False]" in proc.stdout
     for name in ("topdown.png", "camera.png"):
         assert (tmp_path / name).stat().st_size > 5_000
+
+
+@pytest.mark.slow
+def test_bench_env_writes_json(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = _run(str(ROOT / "recipes" / "bench.py"), "section=env", "steps=20", "repeats=1", f"out={out}",
+                f"scenario={ROOT / 'tasks' / 'train_cylinders.yaml'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    figures = json.loads(out.read_text())
+    assert set(figures["env"]["steps_per_s"]) == {"single_analytic", "single_pixels_224x320", "single_no_perception",
+                                                 "serial2_analytic", "parallel2_analytic"}
+    assert all(v > 0 for v in figures["env"]["steps_per_s"].values())
+    assert "machine" in figures

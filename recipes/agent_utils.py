@@ -11,7 +11,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.envs import (
     CatTensors,
     Compose,
@@ -76,14 +76,25 @@ def env_factory(cfg: dict[str, Any]) -> Callable[[int], EnvBase]:
     raise ValueError(f"env.name={name!r}: expected 'dmc' or 'crop_row'")
 
 
-def make_buffer(capacity: int, horizon: int, batch_size: int) -> TensorDictReplayBuffer:
+def make_buffer(
+    capacity: int, horizon: int, batch_size: int, *, storage: str = "memory", scratch_dir: str | None = None
+) -> TensorDictReplayBuffer:
     """Replay of whole episodes; samples ``[batch_size, horizon]`` sub-trajectories.
 
     ``horizon`` transitions carry ``horizon + 1`` observations (``observation`` and
-    ``("next", "observation")``), i.e. the H+1-long slices TD-MPC2 trains on.
+    ``("next", "observation")``), i.e. the H+1-long slices TD-MPC2 trains on. The storage is
+    allocated for ``capacity`` transitions at the first write: with the 13442-float crop-row
+    observation that is ~107 kB per transition (10.7 GB per 1e5), so ``storage="memmap"``
+    (files under ``scratch_dir``) or a smaller ``agent.buffer_size`` is needed there.
     """
+    if storage == "memory":
+        store = LazyTensorStorage(capacity)
+    elif storage == "memmap":
+        store = LazyMemmapStorage(capacity, scratch_dir=scratch_dir)
+    else:
+        raise ValueError(f"buffer_storage={storage!r}: expected 'memory' or 'memmap'")
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity),
+        storage=store,
         sampler=SliceSampler(
             slice_len=horizon,
             end_key=("next", "done"),

@@ -143,10 +143,12 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         agent.load_state_dict(payload["agent"])
         buf = payload["extra"].get("buffer")
         obs = None
-        if buf is not None:
-            stored = buf["_storage"]["_storage"] if "_storage" in buf.get("_storage", {}) else None
-            if stored is not None:
-                obs = stored["observation"][: opts["equiv_states"]].float()
+        try:
+            stored = buf["_storage"]["_storage"]["observation"][: int(buf["_storage"]["_len"])]
+            idx = torch.linspace(0, len(stored) - 1, opts["equiv_states"]).long()
+            obs = stored[idx].float()
+        except (KeyError, TypeError, IndexError):
+            buf = None
         if obs is None:
             obs = torch.randn(opts["equiv_states"], sig["obs_dim"])
         source = f"checkpoint {opts['checkpoint']} ({'replay states' if buf is not None else 'random states'})"

@@ -114,7 +114,10 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=bool(cfg.get("fast", False)))
     eval_planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=bool(cfg.get("fast", False)))
     env = env.append_transform(planner.make_tensordict_primer()) if isinstance(env, TransformedEnv) else TransformedEnv(env, planner.make_tensordict_primer())
-    buffer = make_buffer(int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size)
+    buffer = make_buffer(
+        int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size,
+        storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(out / "buffer"),
+    )
     writer = EpisodeWriter(buffer)
     counters = {"agent_step": 0, "env_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
     history: list[dict[str, float]] = []
@@ -123,9 +126,11 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     if payload is not None:
         load_checkpoint(cfg["resume"], agent, learner, restore_rng=False)
         counters.update(payload["counters"])
-        if "buffer" not in payload["extra"]:
-            raise CheckpointError(f"checkpoint {cfg['resume']} has no replay buffer (save_buffer=false); cannot resume exactly")
-        buffer.load_state_dict(payload["extra"]["buffer"])
+        if "buffer" in payload["extra"]:
+            buffer.load_state_dict(payload["extra"]["buffer"])
+        else:
+            print(f"train_agent: {cfg['resume']} holds no replay buffer (save_buffer=false): "
+                  "resuming with an empty buffer, updates wait for the next finished episode", file=sys.stderr)
         evals = list(payload["extra"].get("evals", []))
         writer.episodes = counters["episodes"]
 

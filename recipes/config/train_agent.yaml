@@ -12,6 +12,7 @@ eval_episodes: 5            # planned together in one batched planner call per s
 eval_max_steps: 1000        # agent steps per eval episode at most
 checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
 save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
+buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
 resume: null                # path to a checkpoint.pt to continue
 utd: 1                      # updates per agent step after seeding
 pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)

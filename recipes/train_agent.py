@@ -136,9 +136,12 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
 
     logger = _make_logger(cfg.get("logger", "csv"), out)
     eval_csv = out / "eval.csv"
-    if payload is None or not eval_csv.exists():
-        with eval_csv.open("w", newline="") as f:
-            csv.DictWriter(f, EVAL_FIELDS).writeheader()
+    # (re)write from the checkpoint's eval history: rows logged after the checkpoint are dropped,
+    # the resumed run re-does them
+    with eval_csv.open("w", newline="") as f:
+        w = csv.DictWriter(f, EVAL_FIELDS)
+        w.writeheader()
+        w.writerows(evals)
     eval_env = None
     t0 = time.time()
 

@@ -151,6 +151,13 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
     m2 = other_learner.update(batch)
     assert m1 == m2
     assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temp file
+    from lecrop_torchrl.world_model import agent_from_checkpoint
+
+    rebuilt = agent_from_checkpoint(path)
+    c = _outputs(rebuilt, obs)
+    for key in a:  # ``a`` was taken before the extra update, i.e. at the saved state
+        assert torch.equal(a[key], c[key]), key
+    assert rebuilt.cfg == agent.cfg and rebuilt.obs_dim == 6
 
 
 def test_corrupt_missing_and_mismatched_checkpoints_fail_clearly(tmp_path):

@@ -21,7 +21,7 @@ import torch
 from .agent import TdMpc2Agent
 from .learner import TdMpc2Learner
 
-__all__ = ["FORMAT", "CheckpointError", "load_checkpoint", "rng_state", "save_checkpoint", "set_rng_state"]
+__all__ = ["FORMAT", "CheckpointError", "agent_from_checkpoint", "load_checkpoint", "rng_state", "save_checkpoint", "set_rng_state"]
 
 FORMAT = "lecrop_torchrl.tdmpc2/1"
 
@@ -130,3 +130,18 @@ def load_checkpoint(
     if restore_rng:
         set_rng_state(payload["rng"])
     return payload
+
+
+def agent_from_checkpoint(path: str | os.PathLike) -> TdMpc2Agent:
+    """Build the agent a checkpoint describes and load its weights (for evaluation/navigation)."""
+    from .config import AgentConfig
+
+    payload = read_checkpoint(path)
+    sig = payload["signature"]
+    agent = TdMpc2Agent(AgentConfig.from_dict(sig["agent"], where=f"checkpoint {path}"), sig["obs_dim"], sig["action_dim"])
+    try:
+        agent.load_state_dict(payload["agent"])
+    except (RuntimeError, KeyError) as err:
+        raise CheckpointError(f"checkpoint {path}: state does not fit its own signature ({err})") from err
+    agent.eval()
+    return agent

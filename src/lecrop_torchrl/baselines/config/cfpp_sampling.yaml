@@ -3,7 +3,7 @@ row_spacing: 0.75
 v_target: 0.9
 reference:
   use: both
-  smoothing: 0.0
+  smoothing: 0.5           # tuned (docs/baselines.md)
   max_offset: 0.6
   max_heading_deg: 45.0
 controller:
@@ -16,4 +16,4 @@ controller:
   std_min: 0.05
   std_max: 2.0
   seed: 0
-  weights: {q_y: 20.0, q_psi: 4.0, r_w: 0.2, r_dw: 2.0, q_v: 10.0, terminal: 5.0}
+  weights: {q_y: 10.0, q_psi: 8.0, r_w: 0.2, r_dw: 5.0, q_v: 10.0, terminal: 5.0}   # tuned

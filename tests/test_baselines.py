@@ -10,8 +10,16 @@ import torch
 
 from lecrop_torchrl.baselines.common import load_config
 from lecrop_torchrl.baselines.cropfollow import KeypointReference, cfpp_policy, cfpp_sampling_policy
-from lecrop_torchrl.baselines.crow import (Odometry, OdometryNoise, PointWindow, RowTracker, crow_policy,
-                                           lidar_directions, lidar_points, ransac_line)
+from lecrop_torchrl.baselines.crow import (
+    Odometry,
+    OdometryNoise,
+    PointWindow,
+    RowTracker,
+    crow_policy,
+    lidar_directions,
+    lidar_points,
+    ransac_line,
+)
 from lecrop_torchrl.baselines.unicycle import MPPITracker, TrackingMPC, rollout
 from lecrop_torchrl.envs.lidar import LidarSpec
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, IMAGE_TO_HEATMAP

@@ -39,10 +39,11 @@ from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP
 from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
 from lecrop_torchrl.envs.lidar import LidarSpec
 
+DEFAULT_SPEC = LidarSpec()
 OUT_KEYS = ["action", ("baseline", "offset"), ("baseline", "heading"), ("baseline", "rows_fitted")]
 
 
-def lidar_directions(spec: LidarSpec = LidarSpec()) -> np.ndarray:
+def lidar_directions(spec: LidarSpec = DEFAULT_SPEC) -> np.ndarray:
     """Unit ray directions [layers, azimuths, 3] in the body frame (the same pattern the env casts)."""
     el = np.radians(np.linspace(*spec.elevation_deg, spec.layers))
     az = np.linspace(-np.pi, np.pi, spec.azimuths, endpoint=False)
@@ -58,7 +59,7 @@ def quat_roll_pitch(q: np.ndarray) -> tuple[float, float]:
     return roll, pitch
 
 
-def lidar_points(ranges: np.ndarray, spec: LidarSpec = LidarSpec(), roll: float = 0.0, pitch: float = 0.0,
+def lidar_points(ranges: np.ndarray, spec: LidarSpec = DEFAULT_SPEC, roll: float = 0.0, pitch: float = 0.0,
                  body_height: float = ROBOT.wheel_radius, min_height: float = 0.1,
                  dirs: np.ndarray | None = None) -> np.ndarray:
     """Plant returns [N, 3] in the levelled body frame (x forward, y left, z up from the body origin).
@@ -252,7 +253,7 @@ class RowTracker:
 class CrowPolicy(nn.Module):
     """lidar, wheel speeds, gyro, orientation (roll/pitch only), prev_action, is_init -> action."""
 
-    def __init__(self, cfg: dict[str, Any], spec: LidarSpec = LidarSpec()):
+    def __init__(self, cfg: dict[str, Any], spec: LidarSpec = DEFAULT_SPEC):
         super().__init__()
         self.cfg, self.spec = cfg, spec
         self.dirs = lidar_directions(spec)

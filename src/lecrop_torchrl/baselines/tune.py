@@ -51,7 +51,7 @@ def evaluate(method: str, options: dict, scenario: str, runs: int, row_length: f
                        lane=sc.lanes[i % len(sc.lanes)], direction=-1 if i % 2 else 1, max_steps=None,
                        row_length=row_length)
         offs = []
-        r = run_field_protocol(env, policy, on_step=lambda td: offs.append(float(td["next", "info", "offset"])))
+        r = run_field_protocol(env, policy, on_step=lambda td, offs=offs: offs.append(float(td["next", "info", "offset"])))
         col.append(r.collisions)
         sq.append(float(np.sum(np.square(offs))))
         n += len(offs)

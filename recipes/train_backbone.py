@@ -19,7 +19,7 @@ import torch  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone  # noqa: E402
-from lecrop_torchrl.perception.dataset import load_split  # noqa: E402
+from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split  # noqa: E402
 from lecrop_torchrl.perception.metrics import evaluate  # noqa: E402
 from lecrop_torchrl.perception.training import predict, train  # noqa: E402
 
@@ -44,6 +44,12 @@ def print_metrics(metrics: dict) -> None:
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(cfg.threads)
     train_data = load_split(cfg.data, "train", tuple(cfg.train_stages))
+    if cfg.exclude_gap_frames:
+        # The paper's RowFollowNet learned from field rows where long gaps are rare; frames whose near-field
+        # row evidence is mostly missing stay out of training, so a long gap is out of distribution for it.
+        keep = condition_of(train_data["visibility"], train_data["occlusion"]) != CONDITIONS.index("gap")
+        print(f"exclude_gap_frames: training on {keep.sum()} of {len(keep)} frames")
+        train_data = {k: v[keep] for k, v in train_data.items()}
     heldout = load_split(cfg.data, "heldout", tuple(cfg.eval_stages))
     print(f"train frames {len(train_data['images'])}, held-out frames {len(heldout['images'])}")
     model = RowFollowNet(width=cfg.model.width, head=cfg.model.head, input_size=tuple(cfg.model.input_size))

@@ -2,7 +2,7 @@
 data: outputs/backbone_data
 out: checkpoints/rowfollownet
 seed: 0
-minutes: 40          # wall-clock training budget (cosine schedule over it)
+minutes: 30          # wall-clock training budget (cosine schedule over it)
 batch_size: 32
 lr: 2.0e-3
 weight_decay: 1.0e-4
@@ -14,6 +14,7 @@ model:
   head: 48
   input_size: [112, 160]
 train_stages: [flowering, harvested]
+exclude_gap_frames: true   # train on continuous rows only: long gaps stay out of distribution (docs/design.md)
 eval_stages: [flowering, harvested, cylinders]
 
 defaults:

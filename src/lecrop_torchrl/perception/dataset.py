@@ -115,9 +115,12 @@ def render_dataset(cfg: DataConfig) -> Path:
     return out / "manifest.json"
 
 
-def _render_field(cfg: DataConfig, stage: str, rng: np.random.Generator, count: int, bar) -> dict:
+def _render_field(cfg: DataConfig, stage: str, rng: np.random.Generator, count: int, bar,
+                  overrides: dict | None = None) -> dict:
+    """Render ``count`` frames of one field of ``stage``; ``overrides`` replace the drawn scenario variations."""
+    variations = {**_field_overrides(stage, rng), **(overrides or {})}
     env = make_env(Path(cfg.tasks_dir) / STAGE_SCENARIOS[stage], perception="none", pixels=True,
-                   seed=int(rng.integers(0, 2**31 - 1)), max_steps=None, **_field_overrides(stage, rng))
+                   seed=int(rng.integers(0, 2**31 - 1)), max_steps=None, **variations)
     base = env.base_env
     physics, cam = base.physics, ROBOT.camera
     rows = {k: [] for k in ("images", "keypoints", "visibility", "occlusion", "in_gap", "offset", "heading")}

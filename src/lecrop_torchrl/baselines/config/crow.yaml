@@ -13,4 +13,4 @@ controller:
   horizon: 30
   iterations: 3
   damping: 0.001
-  weights: {q_y: 20.0, q_psi: 4.0, r_w: 0.2, r_dw: 2.0, terminal: 5.0}
+  weights: {q_y: 10.0, q_psi: 8.0, r_w: 0.2, r_dw: 5.0, terminal: 5.0}   # the tuned G1 weights (cfpp.yaml)

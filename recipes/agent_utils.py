@@ -186,7 +186,7 @@ def plot_eval_curve(csv_path: str, png_path: str, *, title: str = "", threshold:
     hi = [float(r["return_max"]) for r in rows]
     fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
     ax.fill_between(x, lo, hi, alpha=0.15, label="min-max")
-    ax.fill_between(x, [m - s for m, s in zip(mean, std)], [m + s for m, s in zip(mean, std)], alpha=0.3, label="±1 std")
+    ax.fill_between(x, [m - s for m, s in zip(mean, std, strict=True)], [m + s for m, s in zip(mean, std, strict=True)], alpha=0.3, label="±1 std")
     ax.plot(x, mean, marker="o", label=f"eval return (mean of {rows[0]['episodes'] if rows else '?'} episodes)")
     if threshold is not None:
         ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"{threshold:g}")

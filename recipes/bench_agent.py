@@ -205,9 +205,9 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     for batch in (1, 16):
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
-            "ours_fp32": _timeit(lambda: p32(td.clone()), reps),
-            "ours_bf16": _timeit(lambda: p16(td.clone()), reps),
-            "stock": _timeit(lambda: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
+            "ours_fp32": _timeit(lambda td=td: p32(td.clone()), reps),
+            "ours_bf16": _timeit(lambda td=td: p16(td.clone()), reps),
+            "stock": _timeit(lambda td=td: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
         }
         row["speedup_fp32_vs_stock"] = row["stock"] / row["ours_fp32"]
         row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]

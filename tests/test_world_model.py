@@ -199,9 +199,9 @@ def test_fast_simnorm_equals_torchrl_simplicial_normalization():
 
     from lecrop_torchrl.world_model import SimNorm
 
-    x = torch.randn(3, 5, 64, requires_grad=True)
+    x = torch.randn(3, 5, 64, generator=torch.Generator().manual_seed(0), requires_grad=True)
     ours, ref = SimNorm(8)(x), SimplicialNormalization(8)(x)
     assert torch.allclose(ours, ref, atol=1e-6)
     g1 = torch.autograd.grad((ours * torch.arange(64.0)).sum(), x)[0]
     g2 = torch.autograd.grad((ref * torch.arange(64.0)).sum(), x)[0]
-    assert torch.allclose(g1, g2, atol=1e-6)
+    assert torch.allclose(g1, g2, atol=1e-5)

@@ -1,7 +1,13 @@
 """TD-MPC2 world model on TorchRL: components, config, math, learner, checkpoints."""
 
 from .agent import POLICY_OUT_KEYS, TdMpc2Agent
-from .checkpoint import CheckpointError, agent_from_checkpoint, load_checkpoint, read_checkpoint, save_checkpoint
+from .checkpoint import (
+    CheckpointError,
+    agent_from_checkpoint,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
 from .config import AgentConfig
 from .learner import NonFiniteLossError, TdMpc2Learner
 from .math import SimNorm, symexp, symlog, two_hot, two_hot_ce, two_hot_decode

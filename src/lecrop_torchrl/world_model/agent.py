@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import WorldModel

@@ -2,7 +2,8 @@
 
     python recipes/bench.py section=env out=bench_env.json
 
-Sections live in ``recipes/bench_<section>.py`` with ``run(options) -> dict`` and ``table(dict) -> str``.
+Sections live in ``recipes/bench_<section>.py`` with ``run(options) -> dict`` and ``table(dict) -> str``
+(``format_table`` in ``bench_agent``).
 Benchmark alone: a second heavy process on 2 cores slows torch calls 10x or more.
 """
 
@@ -44,7 +45,8 @@ def main(cfg: DictConfig) -> None:
         except ModuleNotFoundError as err:
             raise SystemExit(f"section {name!r} is not available yet ({err})") from None
         results[name] = module.run(options)
-        print(module.table(results[name]))
+        table = getattr(module, "table", None) or module.format_table
+        print(table(results[name]))
     results["machine"] = _machine()
     if cfg.out:
         from lecrop_torchrl.evaluation.field_protocol import write_json_atomic

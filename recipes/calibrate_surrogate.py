@@ -69,7 +69,7 @@ def main(cfg: DictConfig) -> None:
         stage_rows = comparison_rows(ref, after, stage)
         rows += stage_rows
         worst = max(max(abs(r["entropy_ratio"] - 1), abs(r["kp_err_ratio"] - 1)) for r in stage_rows)
-        report[stage] = {"frames": int(len(data["images"])), "worst_log_ratio": round(score, 3),
+        report[stage] = {"frames": int(len(data["images"])), "objective": round(score, 3),
                          "worst_relative_deviation": round(worst, 3), "within_25pct": bool(worst <= 0.25),
                          "default_rows": comparison_rows(ref, before, stage)}
         print(f"{stage}: worst relative deviation {worst:.1%} ({'within' if worst <= 0.25 else 'outside'} 25 %)")

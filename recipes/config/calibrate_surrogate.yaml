@@ -2,7 +2,7 @@
 data: outputs/backbone_data
 weights: checkpoints/rowfollownet
 stages: [flowering, harvested, cylinders]
-rounds: 3
+rounds: 4
 out: docs/results/surrogate_calibration
 threads: 2
 

@@ -34,6 +34,7 @@ class SurrogateParams:
     floor: float = 0.02  # uniform mass that every channel keeps
     pixel_noise: float = 0.08  # multiplicative uniform pixel noise, +-8 %
     evidence_scale: float = 1.0  # domain factor: how well the backbone reads this stage at all
+    vp_diffuse: float = 3.0  # spread of the VP's diffuse mode, x sigma_outer
 
 
 CALIBRATED = Path(__file__).with_name("surrogate_calibrated.yaml")
@@ -88,7 +89,7 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
     alt = np.concatenate([sharp[:1], np.clip(outer + 1.5 * noise[3:], 0.0, limits)])
     centers = np.concatenate([sharp, alt])
     sigmas = np.concatenate([p.sigma_sharp * (1.0 + p.sigma_gain * lack),
-                             [3.0 * p.sigma_outer, p.sigma_outer, p.sigma_outer]])
+                             [p.vp_diffuse * p.sigma_outer, p.sigma_outer, p.sigma_outer]])
     weights = (1.0 - p.floor) * np.concatenate([evidence, lack])
     gu = _profiles(_COL_C, centers[:, 0], sigmas) * weights[:, None].astype(np.float32)
     gv = _profiles(_ROW_C, centers[:, 1], sigmas)

@@ -19,14 +19,15 @@ from lecrop_torchrl.perception.metrics import keypoint_errors
 
 SEARCH = {
     "evidence_scale": [0.3, 0.5, 0.7, 0.85, 1.0],
-    "sigma_sharp": [0.8, 1.1, 1.4, 1.8, 2.4, 3.2],
+    "sigma_sharp": [0.8, 1.1, 1.3, 1.5, 1.7, 2.0, 2.4, 3.2],
     "sigma_gain": [0.5, 1.0, 2.0, 3.0, 5.0],
     "sigma_outer": [2.0, 3.0, 4.0, 6.0, 9.0],
-    "jitter": [0.1, 0.3, 0.6, 1.0, 1.6, 2.5],
+    "jitter": [0.1, 0.3, 0.45, 0.6, 0.8, 1.0, 1.6, 2.5],
     "jitter_gain": [0.0, 1.0, 2.0, 4.0, 8.0],
     "vp_jitter_gain": [0.0, 2.0, 4.0, 6.0, 10.0],
     "occlusion_weight": [0.0, 0.2, 0.4, 0.6, 0.8],
     "floor": [0.005, 0.02, 0.05, 0.1, 0.2, 0.35],
+    "vp_diffuse": [1.0, 1.5, 2.0, 3.0],
 }
 
 
@@ -59,14 +60,22 @@ def condition_stats(heatmaps: np.ndarray, data: dict) -> dict:
     return out
 
 
-def mismatch(sur: dict, ref: dict) -> float:
-    """Worst |log ratio| of the surrogate's medians to the backbone's (keypoint errors floored at 0.5 px)."""
-    worst = 0.0
+def _log_ratios(sur: dict, ref: dict) -> np.ndarray:
+    """log(surrogate / backbone) of every condition's median entropy and keypoint error (errors floored at
+    0.5 px, below which the argmax grid cannot resolve them)."""
+    out = []
     for cond, r in ref.items():
         s = sur[cond]
-        worst = max(worst, float(np.abs(np.log(s["entropy"] / r["entropy"])).max()),
-                    float(np.abs(np.log(np.maximum(s["kp_err"], 0.5) / np.maximum(r["kp_err"], 0.5))).max()))
-    return worst
+        out.append(np.log(s["entropy"] / r["entropy"]))
+        out.append(np.log(np.maximum(s["kp_err"], 0.5) / np.maximum(r["kp_err"], 0.5)))
+    return np.concatenate(out)
+
+
+def mismatch(sur: dict, ref: dict) -> float:
+    """Search objective: mean squared log ratio plus the worst one (smooth enough for coordinate search,
+    while still pulling the worst condition in)."""
+    lr = np.abs(_log_ratios(sur, ref))
+    return float(np.mean(lr**2) + 0.5 * lr.max())
 
 
 def calibrate(backbone_heatmaps: np.ndarray, data: dict, rounds: int = 3, start: SurrogateParams | None = None,

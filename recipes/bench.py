@@ -10,7 +10,6 @@ Benchmark alone: a second heavy process on 2 cores slows torch calls 10x or more
 from __future__ import annotations
 
 import importlib
-import json
 import os
 import platform
 import sys

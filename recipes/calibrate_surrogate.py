@@ -29,7 +29,11 @@ from tqdm import tqdm  # noqa: E402
 from lecrop_torchrl.perception.analytic import CALIBRATED, SurrogateParams  # noqa: E402
 from lecrop_torchrl.perception.backbone import load_backbone  # noqa: E402
 from lecrop_torchrl.perception.calibration import (  # noqa: E402
-    SEARCH, calibrate, comparison_rows, condition_stats, surrogate_heatmaps,
+    SEARCH,
+    calibrate,
+    comparison_rows,
+    condition_stats,
+    surrogate_heatmaps,
 )
 from lecrop_torchrl.perception.dataset import load_split  # noqa: E402
 from lecrop_torchrl.perception.training import predict  # noqa: E402
@@ -62,7 +66,7 @@ def main(cfg: DictConfig) -> None:
         ref = condition_stats(backbone, data)
         before = condition_stats(surrogate_heatmaps(data, SurrogateParams()), data)
         bar = tqdm(total=cfg.rounds * sum(len(v) for v in SEARCH.values()), desc=f"calibrating {stage}")
-        params, score = calibrate(backbone, data, rounds=cfg.rounds, progress=lambda: bar.update(1))
+        params, score = calibrate(backbone, data, rounds=cfg.rounds, progress=lambda bar=bar: bar.update(1))
         bar.close()
         after = condition_stats(surrogate_heatmaps(data, params), data)
         table["stages"][stage] = dataclasses.asdict(params)

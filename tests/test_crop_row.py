@@ -55,7 +55,7 @@ def test_straight_at_lane_centre_does_not_collide():
 def test_full_left_turn_collides_with_a_kind():
     env = _clean_cylinders()
     td = env.reset()
-    for step in range(200):
+    for step in range(200):  # noqa: B007 - read after the loop
         td["action"] = torch.tensor([0.0, 1.0])
         td = env.step(td)["next"]
         if td["done"]:

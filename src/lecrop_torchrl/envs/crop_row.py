@@ -16,7 +16,6 @@ import dataclasses
 import math
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
@@ -25,7 +24,13 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from lecrop_torchrl.envs.crop_row_mjcf import PARKED_Z, ROBOT, RobotSpec, build_mjcf, slot_counts
-from lecrop_torchrl.envs.field import TERRAIN_RESOLUTION, Field, generate_field, terrain_extent, terrain_heights
+from lecrop_torchrl.envs.field import (
+    TERRAIN_RESOLUTION,
+    Field,
+    generate_field,
+    terrain_extent,
+    terrain_heights,
+)
 from lecrop_torchrl.envs.lidar import Lidar
 from lecrop_torchrl.envs.scenario import Scenario, load_scenario
 from lecrop_torchrl.perception.keypoints import row_keypoints

@@ -10,7 +10,13 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
-from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, SurrogateParams, render_heatmap, surrogate_params
+from lecrop_torchrl.perception.analytic import (
+    HEATMAP_SHAPE,
+    SurrogateParams,
+    render_heatmap,
+    surrogate_params,
+)
+from lecrop_torchrl.perception.heatmap_transform import HeatmapTransform
 
 HEATMAP_OBS_SCALE = HEATMAP_SHAPE[1] * HEATMAP_SHAPE[2] / 100.0
 """The observation carries ``heatmap * 44.8``: a linear rescaling (nothing of the distribution is lost) that
@@ -22,7 +28,7 @@ _ANALYTIC_IN = [("info", "keypoints"), ("info", "outer_keypoints"), ("info", "vi
                 ("info", "noise_seed")]
 
 
-class AnalyticHeatmap(Transform):
+class AnalyticHeatmap(HeatmapTransform):
     """Writes ``heatmap`` [3,56,80] from the ground-truth keypoints and visibility (see
     :func:`~lecrop_torchrl.perception.analytic.render_heatmap`). Stateless: the noise of each step is drawn
     from the env's per-step ``("info", "noise_seed")``, so rollouts are reproducible from the env seed and
@@ -42,13 +48,6 @@ class AnalyticHeatmap(Transform):
                                         self.params) for i in range(flat)])
         tensordict.set("heatmap", torch.from_numpy(maps.reshape(*batch, *HEATMAP_SHAPE)).to(tensordict.device))
         return tensordict
-
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._call(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        observation_spec["heatmap"] = Unbounded(HEATMAP_SHAPE, dtype=torch.float32, device=observation_spec.device)
-        return observation_spec
 
 
 class ObservationVector(Transform):

@@ -21,10 +21,9 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.data import Composite, Unbounded
-from torchrl.envs import Transform
 
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE
+from lecrop_torchrl.perception.heatmap_transform import HeatmapTransform
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)  # the usual RGB statistics; the net is trained with them
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -152,7 +151,7 @@ def load_backbone(path: str | Path, device="cpu") -> RowFollowNet:
     return model.to(device).eval()
 
 
-class BackboneHeatmap(Transform):
+class BackboneHeatmap(HeatmapTransform):
     """``pixels`` [..., 224, 320, 3] uint8 -> ``heatmap`` [..., 3, 56, 80] with a frozen RowFollowNet.
 
     Runs without gradients, batched over any leading dims; ``bf16=True`` uses CPU autocast (AMX-BF16
@@ -181,10 +180,3 @@ class BackboneHeatmap(Transform):
     def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
         tensordict.set("heatmap", self.heatmap(tensordict.get("pixels")))
         return tensordict
-
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        return self._call(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        observation_spec["heatmap"] = Unbounded(HEATMAP_SHAPE, dtype=torch.float32, device=observation_spec.device)
-        return observation_spec

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, IMAGE_TO_HEATMAP, heatmap_argmax, spatial_entropy
+from lecrop_torchrl.perception.analytic import (
+    HEATMAP_SHAPE,
+    IMAGE_TO_HEATMAP,
+    heatmap_argmax,
+    spatial_entropy,
+)
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of
 from lecrop_torchrl.perception.keypoints import CHANNELS, pose_from_keypoints
 

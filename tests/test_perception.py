@@ -63,15 +63,17 @@ def test_heatmap_is_a_distribution():
 
 
 def test_gap_makes_the_left_channel_diffuse_and_displaced():
+    """With the surrogate calibrated to the backbone (docs/backbone.md) the gap effect is moderate, as the
+    backbone's own: measured +0.29 nats on the left channel, its mode a little farther off."""
     env = make_env(TASKS / "gap_row.yaml", occluders={"density": 0.0, "size": 0.15}, degraded=[])
-    full = [_row_stats(env, x) for x in (2.0, 3.0, 17.0, 18.0)]
-    gap = [_row_stats(env, x) for x in (8.0, 9.5, 11.0, 12.0)]
+    full = [_row_stats(env, x) for x in (2.0, 2.5, 3.0, 3.5, 16.5, 17.0, 17.5, 18.0)]
+    gap = [_row_stats(env, x) for x in (8.0, 8.5, 9.5, 10.0, 11.0, 11.5, 12.0, 12.5)]
     assert all(bool(td["info", "in_gap"][0]) for *_, td in gap)
     ent_full = np.mean([e for e, _, _ in full], axis=0)
     ent_gap = np.mean([e for e, _, _ in gap], axis=0)
     err_full = np.mean([k for _, k, _ in full], axis=0)
     err_gap = np.mean([k for _, k, _ in gap], axis=0)
-    assert ent_gap[1] > ent_full[1] + 0.5  # left channel spreads out in the gap
-    assert err_gap[1] > err_full[1] + 8.0  # ... and its mode leaves the true keypoint (image pixels)
+    assert ent_gap[1] > ent_full[1] + 0.15  # left channel spreads out in the gap
+    assert err_gap[1] > err_full[1]  # ... and its mode moves away from the true keypoint
     assert abs(ent_gap[2] - ent_full[2]) < 0.3  # right channel unchanged
     assert err_gap[2] < 12.0 and err_full[2] < 12.0

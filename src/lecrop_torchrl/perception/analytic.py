@@ -35,6 +35,7 @@ class SurrogateParams:
     pixel_noise: float = 0.08  # multiplicative uniform pixel noise, +-8 %
     evidence_scale: float = 1.0  # domain factor: how well the backbone reads this stage at all
     vp_diffuse: float = 3.0  # spread of the VP's diffuse mode, x sigma_outer
+    diffuse_weight: float = 1.0  # share of the missing evidence that goes to the diffuse mode (0: none)
 
 
 CALIBRATED = Path(__file__).with_name("surrogate_calibrated.yaml")
@@ -90,7 +91,7 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
     centers = np.concatenate([sharp, alt])
     sigmas = np.concatenate([p.sigma_sharp * (1.0 + p.sigma_gain * lack),
                              [p.vp_diffuse * p.sigma_outer, p.sigma_outer, p.sigma_outer]])
-    weights = (1.0 - p.floor) * np.concatenate([evidence, lack])
+    weights = (1.0 - p.floor) * np.concatenate([evidence + (1.0 - p.diffuse_weight) * lack, p.diffuse_weight * lack])
     gu = _profiles(_COL_C, centers[:, 0], sigmas) * weights[:, None].astype(np.float32)
     gv = _profiles(_ROW_C, centers[:, 1], sigmas)
     # sum over the two modes of each channel of outer(gv, gu): one batched matmul

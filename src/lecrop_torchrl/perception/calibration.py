@@ -18,13 +18,14 @@ from lecrop_torchrl.perception.keypoints import CHANNELS
 from lecrop_torchrl.perception.metrics import keypoint_errors
 
 SEARCH = {
+    "diffuse_weight": [0.0, 0.1, 0.25, 0.5, 1.0],
     "evidence_scale": [0.3, 0.5, 0.7, 0.85, 1.0],
     "sigma_sharp": [0.8, 1.1, 1.3, 1.5, 1.7, 2.0, 2.4, 3.2],
-    "sigma_gain": [0.5, 1.0, 2.0, 3.0, 5.0],
+    "sigma_gain": [0.1, 0.2, 0.35, 0.5, 1.0, 2.0, 3.0],
     "sigma_outer": [2.0, 3.0, 4.0, 6.0, 9.0],
     "jitter": [0.1, 0.3, 0.45, 0.6, 0.8, 1.0, 1.6, 2.5],
-    "jitter_gain": [0.0, 1.0, 2.0, 4.0, 8.0],
-    "vp_jitter_gain": [0.0, 2.0, 4.0, 6.0, 10.0],
+    "jitter_gain": [0.0, 0.5, 1.0, 2.0, 4.0, 8.0],
+    "vp_jitter_gain": [0.0, 0.5, 1.0, 2.0, 4.0, 6.0, 10.0],
     "occlusion_weight": [0.0, 0.2, 0.4, 0.6, 0.8],
     "floor": [0.005, 0.02, 0.05, 0.1, 0.2, 0.35],
     "vp_diffuse": [1.0, 1.5, 2.0, 3.0],
@@ -82,7 +83,8 @@ def calibrate(backbone_heatmaps: np.ndarray, data: dict, rounds: int = 3, start:
               progress=None) -> tuple[SurrogateParams, float]:
     """Coordinate search of :data:`SEARCH` minimising :func:`mismatch` for one stage's frames."""
     ref = condition_stats(backbone_heatmaps, data)
-    best = start or SurrogateParams()
+    # start from a single gently widening Gaussian (no diffuse mode): closest in shape to the backbone
+    best = start or SurrogateParams(diffuse_weight=0.0, sigma_gain=0.35, jitter_gain=1.0, vp_jitter_gain=1.0)
     best_score = mismatch(condition_stats(surrogate_heatmaps(data, best), data), ref)
     for _ in range(rounds):
         improved = False

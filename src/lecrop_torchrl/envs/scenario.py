@@ -295,21 +295,19 @@ class _Validator:
         value["length"] = self.check_range(f"{field}.length", value["length"], 0.1, 50.0)
         return value
 
-    def check_occluders(self, field, value):
-        value = self.mapping(field, value, {"density": 0.0, "size": 0.15})
-        value["density"] = self.check_float(f"{field}.density", value["density"])
-        value["size"] = self.check_float(f"{field}.size", value["size"])
-        self.in_range(f"{field}.density", value["density"], 0.0, 1.0)
-        self.in_range(f"{field}.size", value["size"], 0.02, 0.5)
+    def numbers(self, field, value, spec: dict[str, tuple[float, float, float]]) -> dict[str, float]:
+        """A mapping of numbers: ``spec`` maps each key to (default, min, max)."""
+        value = self.mapping(field, value, {k: d for k, (d, _, _) in spec.items()})
+        for k, (_, lo, hi) in spec.items():
+            value[k] = self.check_float(f"{field}.{k}", value[k])
+            self.in_range(f"{field}.{k}", value[k], lo, hi)
         return value
 
+    def check_occluders(self, field, value):
+        return self.numbers(field, value, {"density": (0.0, 0.0, 1.0), "size": (0.15, 0.02, 0.5)})
+
     def check_terrain(self, field, value):
-        value = self.mapping(field, value, {"roughness": 0.0, "bump_height": 0.0})
-        value["roughness"] = self.check_float(f"{field}.roughness", value["roughness"])
-        value["bump_height"] = self.check_float(f"{field}.bump_height", value["bump_height"])
-        self.in_range(f"{field}.roughness", value["roughness"], 0.0, 0.05)
-        self.in_range(f"{field}.bump_height", value["bump_height"], 0.0, 0.1)
-        return value
+        return self.numbers(field, value, {"roughness": (0.0, 0.0, 0.05), "bump_height": (0.0, 0.0, 0.1)})
 
     def check_start(self, field, value):
         value = self.mapping(field, value, {"lane": "center", "offset": 0.0, "heading": 0.0})

@@ -1,9 +1,13 @@
 """Drive runs of a scenario with a navigation method under the paper's field protocol.
 
     python recipes/navigate.py scenario=tasks/gap_row.yaml method=oracle runs=3 out=outputs/demo
+    python recipes/navigate.py method=lecropfollow scenario=tasks/gap_row.yaml runs=3 rrd=outputs/demo/rollout.rrd
 
-Writes ``<out>/summary.json`` (per-run collisions, max distance without collision, distance, failures;
-mean collisions, success rate) and ``<out>/trajectory.png``, and prints a table.
+Methods: ``lecropfollow``, ``lecropfollow_h1``, ``lecropfollow_prior`` (the shipped agent,
+``checkpoints/lecropfollow/agent.pt``; another with ``method_options.checkpoint=<path>``), ``oracle``,
+``cfpp``, ``cfpp_sampling``, ``crow``. Writes ``<out>/summary.json`` (per-run collisions, max distance
+without collision, distance, failures; mean collisions, success rate) and ``<out>/trajectory.png``,
+optionally a rerun recording (``rrd=<path>``: camera, heatmaps, pose, imagined rollouts), and prints a table.
 """
 
 from __future__ import annotations
@@ -23,21 +27,38 @@ from lecrop_torchrl.evaluation.methods import make_policy  # noqa: E402
 
 
 def navigate(cfg: DictConfig) -> dict:
-    scenario = load_scenario(cfg.scenario)
+    import torch
+
+    torch.set_num_threads(int(cfg.threads))
+    scenario = load_scenario(cfg.scenario, **OmegaConf.to_container(cfg.overrides))
     policy, spec = make_policy(cfg.method, **OmegaConf.to_container(cfg.method_options))
     perception = cfg.perception or spec.perception
+    recorder = None
+    if cfg.rrd:
+        from lecrop_torchrl.viz.rerun_log import RolloutRecorder
+
+        recorder = RolloutRecorder(cfg.rrd)
     results, envs = [], []
     t0 = time.time()
     for i in tqdm(range(cfg.runs), desc=f"{cfg.method} on {scenario.name}", unit="run"):
         direction = -1 if (cfg.alternate_direction and i % 2) else 1
         lane = scenario.lanes[i % len(scenario.lanes)]
         env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=cfg.seed + i, lane=lane,
-                       direction=direction, max_steps=None)
-        results.append(run_field_protocol(env, policy, max_steps=cfg.max_steps_per_run))
+                       direction=direction, max_steps=None, pixels=recorder is not None and perception != "none")
+        on_step = None
+        if recorder is not None:
+            recorder.start_run(i, env)
+            on_step = recorder.log_step
+        results.append(run_field_protocol(env, policy, max_steps=cfg.max_steps_per_run, on_step=on_step))
         envs.append(env)
     summary = summarize(results, method=cfg.method, scenario=scenario.name, scenario_file=str(cfg.scenario),
-                        perception=perception, seed=cfg.seed, wall_time_s=round(time.time() - t0, 1))
+                        perception=perception, seed=cfg.seed, wall_time_s=round(time.time() - t0, 1),
+                        method_options=OmegaConf.to_container(cfg.method_options))
+    if hasattr(policy, "checkpoint"):
+        summary["checkpoint"] = str(policy.checkpoint)
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
+    if recorder is not None:
+        print(f"wrote {recorder.close()}")
     if cfg.plot:
         _plot(scenario, envs, results, os.path.join(cfg.out, "trajectory.png"))
     _print_table(summary)

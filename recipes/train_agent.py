@@ -143,10 +143,12 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         w.writeheader()
         w.writerows(evals)
     eval_env = None
+    prior_wall_s = float(payload["extra"].get("wall_s", 0.0)) if payload is not None else 0.0
     t0 = time.time()
 
     def save() -> None:
-        extra: dict[str, Any] = {"evals": evals, "config": cfg}
+        # wall-clock time of the whole run, summed over resumes (for the shipped agent's manifest)
+        extra: dict[str, Any] = {"evals": evals, "config": cfg, "wall_s": prior_wall_s + time.time() - t0}
         if cfg.get("save_buffer", True):
             extra["buffer"] = buffer.state_dict()
         save_checkpoint(ckpt_path, agent, learner, counters=counters, extra=extra)
@@ -240,6 +242,7 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         "evals": evals,
         "history": history,
         "wall_s": time.time() - t0,
+        "total_wall_s": prior_wall_s + time.time() - t0,
     }
     (out / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=1))
     return summary

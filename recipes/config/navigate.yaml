@@ -1,13 +1,16 @@
 # recipes/navigate.py: drive N runs of a scenario with one method under the paper's field protocol.
 scenario: tasks/gap_row.yaml
-method: oracle
+method: oracle            # lecropfollow | lecropfollow_h1 | lecropfollow_prior | oracle | cfpp | cfpp_sampling | crow
 runs: 3
 seed: 0
 out: outputs/navigate
 perception: null          # null: the method's own (oracle: none; learned methods: backbone)
 alternate_direction: true # odd runs drive the row the other way
 max_steps_per_run: 20000  # guard against a stuck robot
+threads: 1                # torch threads (the backbone and planner)
 plot: true                # <out>/trajectory.png
+rrd: null                 # path of a rerun recording (.rrd) of all runs; open with `rerun <file>`
+overrides: {}             # scenario fields, e.g. +overrides.row_length=5
 method_options: {}        # passed to the method's policy factory
 
 defaults:

@@ -8,6 +8,7 @@ field-protocol reset at a collision.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -15,6 +16,7 @@ from lecrop_torchrl.baselines.common import default_visual_perception
 from lecrop_torchrl.baselines.cropfollow import cfpp_policy, cfpp_sampling_policy
 from lecrop_torchrl.baselines.crow import crow_policy
 from lecrop_torchrl.baselines.oracle import oracle_policy
+from lecrop_torchrl.planning.lecropfollow import lecropfollow_policy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +39,13 @@ METHODS: dict[str, MethodSpec] = {
                                 description="G2 CropFollow++ keypoints -> MPPI (Gaussian sampling) on the unicycle"),
     "crow": MethodSpec("none", crow_policy, lidar=True,
                        description="G3 CROW-style LiDAR: 3x3 m odometry window, RANSAC row lines, unicycle MPC"),
+    # LeCropFollow and the paper's ablation (L3 full / L2 h1 / L1 prior), on the backbone's heatmaps
+    "lecropfollow": MethodSpec("backbone", functools.partial(lecropfollow_policy, mode="full"),
+                               description="L3 TD-MPC2 MPPI (H=3) in the world model over the full heatmap"),
+    "lecropfollow_h1": MethodSpec("backbone", functools.partial(lecropfollow_policy, mode="h1"),
+                                  description="L2 ablation: one-step MPPI (H=1) + terminal value"),
+    "lecropfollow_prior": MethodSpec("backbone", functools.partial(lecropfollow_policy, mode="prior"),
+                                     description="L1 ablation: the policy prior alone, no planning"),
 }
 
 

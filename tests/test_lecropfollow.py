@@ -1,0 +1,113 @@
+"""LeCropFollow end to end: the shipped agent on backbone heatmaps, its ablation modes, the rerun view."""
+
+import collections
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import ROOT, TASKS
+
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, unscale_action
+from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy
+from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths
+from lecrop_torchrl.world_model import CheckpointError
+
+SHIPPED_MANIFEST = DEFAULT_CHECKPOINT.parent / "manifest.json"
+
+
+def _entity_rows(path) -> dict[str, int]:
+    import rerun.chunk
+
+    rows: collections.Counter = collections.Counter()
+    for chunk in rerun.chunk.RrdReader(str(path)).stream():
+        rows[str(chunk.entity_path)] += chunk.num_rows
+    return dict(rows)
+
+
+def test_imagined_paths_known_answer():
+    """Straight at the filter's steady state moves v*dt per step; a constant turn bends the path left."""
+    v, w = 0.9, 0.0
+    a = unscale_action(np.array([v, w]))
+    paths = imagined_paths(np.array([1.0, 2.0, 0.0]), np.array([v, w]), np.tile(a, (1, 3, 1)))
+    assert paths.shape == (1, 4, 2)
+    np.testing.assert_allclose(paths[0, :, 0], 1.0 + v * CONTROL_TIMESTEP * np.arange(4), atol=1e-9)
+    np.testing.assert_allclose(paths[0, :, 1], 2.0, atol=1e-12)
+    # heading pi/2: moves along +y
+    up = imagined_paths(np.array([0.0, 0.0, math.pi / 2]), np.array([v, w]), np.tile(a, (1, 2, 1)))
+    np.testing.assert_allclose(up[0, -1], [0.0, 2 * v * CONTROL_TIMESTEP], atol=1e-9)
+    left = imagined_paths(np.zeros(3), np.array([v, 0.9]), np.tile(unscale_action(np.array([v, 0.9])), (1, 5, 1)))
+    assert left[0, -1, 1] > 0
+    with pytest.raises(ValueError, match=r"\[K, H, 2\]"):
+        imagined_paths(np.zeros(3), np.zeros(2), np.zeros((3, 2)))
+
+
+def test_missing_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
+    with pytest.raises(CheckpointError, match="does not exist"):
+        LeCropFollowPolicy(tmp_path / "nope.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        LeCropFollowPolicy(bad)
+
+
+def test_shipped_agent_has_a_manifest():
+    manifest = json.loads(SHIPPED_MANIFEST.read_text())
+    assert DEFAULT_CHECKPOINT.stat().st_size < 25 * 2**20
+    assert manifest["env"]["perception"] == "backbone" and "train_cylinders" in manifest["env"]["scenario"]
+    assert manifest["env_steps"] > 0 and manifest["wall_clock_s"] > 0
+    assert {"commit", "config", "eval"} <= set(manifest)
+
+
+@pytest.mark.parametrize("mode,horizon,elites", [("full", 3, 48), ("h1", 1, 48), ("prior", 3, 1)])
+def test_modes_of_the_shipped_agent(mode, horizon, elites):
+    policy = LeCropFollowPolicy(mode=mode)
+    td = make_env(TASKS / "train_cylinders.yaml", perception="analytic", seed=0).reset()
+    out = policy(td)
+    assert out["action"].shape == (2,) and out["action"].abs().max() <= 1
+    assert out["planner", "elite_actions"].shape == (elites, horizon, 2)
+    assert out["planner", "chosen_actions"].shape == (horizon, 2)
+    assert torch.isfinite(out["planner", "pred_value"]).all()
+
+
+@pytest.mark.slow
+def test_short_lecropfollow_run_end_to_end_with_rrd(tmp_path):
+    """Shipped backbone + shipped agent drive a 3 m row; the .rrd holds every entity once per step."""
+    env = make_env(TASKS / "train_cylinders.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
+                   row_length=3.0, random_gaps={"per_100m": 0.0, "length": [1.0, 2.0]})
+    policy = LeCropFollowPolicy()
+    path = tmp_path / "run.rrd"
+    with RolloutRecorder(path) as rec:
+        rec.start_run(0, env)
+        result = run_field_protocol(env, policy, max_steps=40, on_step=rec.log_step)
+    assert not (tmp_path / ".run.rrd.tmp").exists()
+    rows = _entity_rows(path)
+    steps = result.steps
+    assert steps == 40 or result.completed
+    for entity in ["/camera", "/heatmap/vp", "/heatmap/left_row", "/heatmap/right_row", "/world/robot",
+                   "/world/imagined/elites", "/world/imagined/chosen", "/plan/pred_reward", "/plan/pred_value",
+                   "/action/v", "/action/omega"]:
+        assert rows.get(entity) == steps, (entity, rows.get(entity), steps)
+    assert rows["/world/plants"] == 1 and rows["/events"] >= 1
+    assert rows.get("/world/path/run_0", 0) >= 1
+    # a trained agent drives near v* = 0.9 m/s (40 steps: 1.8 m) on a clear row without a collision
+    assert result.collisions == 0 and result.distance > 1.2, result
+
+
+def test_recorder_leaves_no_file_on_error(tmp_path):
+    path = tmp_path / "x.rrd"
+    with pytest.raises(RuntimeError):
+        with RolloutRecorder(path):
+            raise RuntimeError("boom")
+    assert not path.exists() and not (tmp_path / ".x.rrd.tmp").exists()
+
+
+def test_navigate_lists_lecropfollow_methods():
+    from lecrop_torchrl.evaluation.methods import METHODS
+
+    assert {"lecropfollow", "lecropfollow_h1", "lecropfollow_prior"} <= set(METHODS)
+    assert METHODS["lecropfollow"].perception == "backbone"
+    assert (ROOT / "recipes" / "navigate.py").exists()

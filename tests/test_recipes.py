@@ -47,6 +47,8 @@ def test_navigate_counts_collisions_and_resets(tmp_path):
     assert r.completed
     xs = [f["x"] for f in r.failures]
     assert xs == sorted(xs)  # each restart continues from the failure point
+    # turning hard into the row within metres of each reset: the classifier calls them bad starts
+    assert {f["cause"] for f in r.failures} == {"bad_start"} and all(f["group"] == "physical" for f in r.failures)
     assert r.max_dist_without_collision < r.distance
 
 

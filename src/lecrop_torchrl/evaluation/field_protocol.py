@@ -14,7 +14,8 @@ import numpy as np
 import torch
 from torchrl.envs.utils import step_mdp
 
-from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, CONTROL_TIMESTEP
+from lecrop_torchrl.evaluation.failures import FailureRules, Telemetry, classify
 
 
 @dataclasses.dataclass
@@ -37,30 +38,39 @@ class RunResult:
         return out
 
 
-def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None) -> RunResult:
+def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None,
+                       rules: FailureRules = FailureRules()) -> RunResult:
     """Drive ``env`` with ``policy`` (a TensorDict -> TensorDict callable writing ``action``) to the row end.
 
     ``env`` must be a crop-row env built with ``max_steps=None``; ``on_step(td)`` is called with every
     transition (e.g. for rerun logging). A collision (``terminated``) is recorded at the along-row position
-    where it happened and the env is reset there with ``spawn_x``; ``truncated`` (row end) ends the run.
+    where it happened, with its cause (:func:`~lecrop_torchrl.evaluation.failures.classify` on the
+    telemetry of the preceding ``rules.window_s``), and the env is reset there with ``spawn_x``;
+    ``truncated`` (row end) ends the run.
     """
     td = env.reset()
     start = clear_start = float(td["info", "x_along_row"])
     failures, path, max_clear, steps, completed = [], [], 0.0, 0, False
+    base = getattr(env, "base_env", env)
+    telemetry = Telemetry(round(rules.window_s / CONTROL_TIMESTEP), base.scenario.row_spacing)
     with torch.no_grad():
         while steps < max_steps:
             td = env.step(policy(td))
             steps += 1
             nxt = td["next"]
+            telemetry.record(td)
             if on_step is not None:
                 on_step(td)
             along = float(nxt["info", "x_along_row"])
             path.append(nxt["info", "pose"][:2].cpu().numpy())
             if bool(nxt["terminated"]):
                 kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
-                failures.append({"x": round(along, 3), "kind": kind, "step": steps})
+                cause = classify(telemetry.arrays(), along - clear_start, dt=CONTROL_TIMESTEP, rules=rules)
+                failures.append({"x": round(along, 3), "kind": kind, "step": steps, "in_gap": _in_gap(nxt),
+                                 "cause": cause["mode"], "group": cause["group"], "evidence": cause["evidence"]})
                 max_clear = max(max_clear, along - clear_start)
                 clear_start = along
+                telemetry.clear()
                 td = env.reset(spawn_x=along)
             elif bool(nxt["done"]):
                 completed = True
@@ -69,10 +79,13 @@ def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None) -> 
                 td = step_mdp(td)
     end = along if steps else start
     max_clear = max(max_clear, end - clear_start)
-    base = getattr(env, "base_env", env)
     return RunResult(collisions=len(failures), max_dist_without_collision=round(max_clear, 3),
                      distance=round(end - start, 3), failures=failures, steps=steps, completed=completed,
                      direction=base.task.direction, lane=base.task.lane, path=np.array(path))
+
+
+def _in_gap(nxt) -> bool:
+    return bool(nxt["info", "in_gap"].any())
 
 
 def summarize(runs: list[RunResult], **meta: Any) -> dict[str, Any]:

@@ -1,0 +1,149 @@
+"""The paper's experiments as independent navigation jobs, run serially, on worker processes or on Ray.
+
+A :class:`Job` is one traversal of one row by one method under the field protocol. Jobs carry their
+own seed (env, torch and numpy RNG are re-seeded at the start of each), so a job's result does not
+depend on which worker ran it or in which order: the same config gives the same ``metrics.json``.
+
+Backends: ``serial``; ``process`` (``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
+method: MuJoCo's EGL context does not survive ``fork``); ``ray`` (Ray tasks, ``ray.init(address=...)``
+for a cluster, a local one with ``num_cpus=workers`` otherwise). Each worker keeps the policies it
+built (the backbone and the agent load once per worker, not once per run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["EXPERIMENTS", "Job", "jobs_for", "run_job", "run_jobs"]
+
+#: experiment -> (scenario file, methods, runs key); ``failures`` re-uses the field and gap runs.
+EXPERIMENTS = {
+    "field": ("tasks/field_flowering.yaml", ("cfpp", "crow", "lecropfollow"), "field"),
+    "harvested": ("tasks/field_harvested.yaml", ("lecropfollow",), "harvested"),
+    "gap": ("tasks/gap_row.yaml",
+            ("cfpp", "cfpp_sampling", "crow", "lecropfollow_prior", "lecropfollow_h1", "lecropfollow"), "gap"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One run: ``method`` drives ``scenario`` (lane ``lane``, ``direction`` ±1) from ``seed``."""
+
+    experiment: str
+    method: str
+    scenario: str
+    index: int
+    seed: int
+    lane: int
+    direction: int
+    overrides: tuple[tuple[str, Any], ...] = ()
+    perception: str | None = None
+    max_steps: int = 20000
+
+
+def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
+             methods: Iterable[str] | None = None, perception: str | None = None) -> list[Job]:
+    """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes."""
+    from lecrop_torchrl.envs import load_scenario
+
+    if experiment not in EXPERIMENTS:
+        raise ValueError(f"experiment={experiment!r}: expected one of {sorted(EXPERIMENTS)}")
+    scenario_file, default_methods, _ = EXPERIMENTS[experiment]
+    path = os.path.join(root, scenario_file)
+    scenario = load_scenario(path, **(overrides or {}))
+    ov = tuple(sorted((overrides or {}).items()))
+    out = []
+    for method in methods or default_methods:
+        for i in range(runs):
+            out.append(Job(experiment, method, path, i, seed + i, scenario.lanes[i % len(scenario.lanes)],
+                           -1 if i % 2 else 1, ov, perception))
+    return out
+
+
+_POLICIES: dict[str, tuple[Any, Any]] = {}
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+    from lecrop_torchrl.evaluation.methods import make_policy
+
+    torch.set_num_threads(1)
+    torch.manual_seed(job.seed)
+    np.random.seed(job.seed % 2**32)
+    if job.method not in _POLICIES:
+        _POLICIES[job.method] = make_policy(job.method)
+    policy, spec = _POLICIES[job.method]
+    if hasattr(policy, "reset"):
+        policy.reset()
+    scenario = load_scenario(job.scenario, **dict(job.overrides))
+    env = make_env(scenario, perception=job.perception or spec.perception, lidar=spec.lidar, seed=job.seed,
+                   lane=job.lane, direction=job.direction, max_steps=None)
+    result = run_field_protocol(env, policy, max_steps=job.max_steps)
+    record = result.to_json()
+    record.update(experiment=job.experiment, method=job.method, index=job.index, seed=job.seed,
+                  scenario=scenario.name, row_length=scenario.row_length)
+    path = result.path if result.path is not None and len(result.path) else np.zeros((0, 2))
+    record["path"] = path[:: max(1, len(path) // 400)].round(3).tolist()  # thinned, for the figures
+    env.close()
+    return record
+
+
+def _tqdm(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="run", dynamic_ncols=True)
+
+
+def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
+             ray_address: str | None = None) -> list[dict[str, Any]]:
+    """Run ``jobs`` on ``backend``; results come back in job order."""
+    if backend not in ("serial", "process", "ray"):
+        raise ValueError(f"backend={backend!r}: expected serial, process or ray")
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    bar = _tqdm(len(jobs), f"{len(jobs)} runs on {backend} x{workers if backend != 'serial' else 1}")
+    try:
+        if backend == "serial" or workers <= 1 and backend == "process":
+            for i, job in enumerate(jobs):
+                results[i] = run_job(job)
+                bar.update(1)
+        elif backend == "process":
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update(1)
+        else:
+            import ray
+
+            started = False
+            if not ray.is_initialized():
+                ray.init(address=ray_address, num_cpus=None if ray_address else workers,
+                         include_dashboard=False, log_to_driver=False)
+                started = True
+            try:
+                remote = ray.remote(num_cpus=1)(run_job)
+                pending = {remote.remote(job): i for i, job in enumerate(jobs)}
+                while pending:
+                    done, _ = ray.wait(list(pending), num_returns=1)
+                    for ref in done:
+                        results[pending.pop(ref)] = ray.get(ref)
+                        bar.update(1)
+            finally:
+                if started:
+                    ray.shutdown()
+    finally:
+        bar.close()
+    return results  # type: ignore[return-value]

@@ -1,0 +1,301 @@
+"""Aggregate experiment runs into the paper's tables, statistics and figures, and write ``report.md``.
+
+Input: the run records of :func:`lecrop_torchrl.evaluation.experiments.run_job`. Output (into
+``out_dir``): ``metrics.json`` (deterministic: no wall-clock figures), ``field.csv``, ``field_runs.csv``,
+``harvested.csv``, ``gap.csv``, ``failures.csv``, PNG figures and ``report.md`` with the paper's numbers
+beside ours.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .failures import FAILURE_MODES, PHYSICAL, SEMANTIC
+
+__all__ = ["PAPER", "aggregate", "write_outputs"]
+
+#: The paper's numbers (Tables II-III, Sec. V-B/C/D).
+PAPER = {
+    "field": {"cfpp": (5.3, 1.6, 38.9), "crow": (6.5, 1.4, 37.9), "lecropfollow": (5.1, 1.8, 38.9)},
+    "lecropfollow_runs": [(8, 18.1), (4, 38.9), (7, 16.5), (8, 21.3), (4, 30.3), (6, 24.2), (4, 27.4), (4, 26.4),
+                          (3, 38.7), (3, 35.3), (4, 31.3), (6, 26.9)],
+    "harvested": {"collisions": (4.8, 1.5), "max_dist": (28.4, 5.7), "U_collisions": 63, "p_collisions": 0.62,
+                  "U_distance": 68, "p_distance": 0.74},
+    "gap_success": {"cfpp": 0.067, "crow": 0.533, "lecropfollow": 0.933},
+    "gap_failures_into_gap_m": 8.1,
+    "semantic_failures": {"cfpp": 70, "lecropfollow": 29},
+}
+LABELS = {"cfpp": "G1 CF++", "cfpp_sampling": "G2 Gauss. sampling", "crow": "G3 CROW", "lecropfollow_prior": "L1 prior",
+          "lecropfollow_h1": "L2 H=1", "lecropfollow": "L3 LeCropFollow", "oracle": "oracle"}
+
+
+def _by(records, **match) -> list[dict]:
+    return [r for r in records if all(r.get(k) == v for k, v in match.items())]
+
+
+def _methods(records, experiment) -> list[str]:
+    seen: list[str] = []
+    for r in records:
+        if r["experiment"] == experiment and r["method"] not in seen:
+            seen.append(r["method"])
+    return seen
+
+
+def _stats(runs: list[dict]) -> dict[str, float]:
+    col = np.array([r["collisions"] for r in runs], float)
+    clear = np.array([r["max_dist_without_collision"] for r in runs], float)
+    return {
+        "runs": len(runs),
+        "collisions_mean": float(col.mean()),
+        "collisions_std": float(col.std(ddof=1)) if len(col) > 1 else 0.0,
+        "collisions_median": float(np.median(col)),
+        "max_dist_mean": float(clear.mean()),
+        "max_dist_std": float(clear.std(ddof=1)) if len(clear) > 1 else 0.0,
+        "max_dist_max": float(clear.max()),
+        "success_rate": float((col == 0).mean()),
+        "completed": int(sum(r["completed"] for r in runs)),
+    }
+
+
+def _gap_position(failure: dict, run: dict, gap: tuple[float, float]) -> float:
+    """Metres into the gap (in the travel direction) of a failure; negative before the gap."""
+    x_along = failure["x"]
+    start, end = gap
+    if run["direction"] > 0:
+        return x_along - start
+    return x_along - (run["row_length"] - end)
+
+
+def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) -> dict[str, Any]:
+    """All metrics of the experiments present in ``records``."""
+    from scipy.stats import mannwhitneyu
+
+    metrics: dict[str, Any] = {}
+    if _by(records, experiment="field"):
+        metrics["field"] = {m: _stats(_by(records, experiment="field", method=m)) for m in _methods(records, "field")}
+    if _by(records, experiment="harvested"):
+        harv = _by(records, experiment="harvested", method="lecropfollow")
+        entry: dict[str, Any] = {"lecropfollow": _stats(harv)}
+        flow = _by(records, experiment="field", method="lecropfollow")
+        if flow and harv:
+            for name, key in (("collisions", "collisions"), ("distance", "max_dist_without_collision")):
+                a = [r[key] for r in flow]
+                b = [r[key] for r in harv]
+                if len(set(a) | set(b)) > 1:
+                    res = mannwhitneyu(a, b, alternative="two-sided")
+                    entry[f"mannwhitney_{name}"] = {"U": float(res.statistic), "p": float(res.pvalue)}
+                else:  # all values equal: no evidence of a difference
+                    entry[f"mannwhitney_{name}"] = {"U": float(len(a) * len(b) / 2), "p": 1.0}
+        metrics["harvested"] = entry
+    if _by(records, experiment="gap"):
+        gap_m: dict[str, Any] = {}
+        for m in _methods(records, "gap"):
+            runs = _by(records, experiment="gap", method=m)
+            entry = _stats(runs)
+            entry["collisions_per_run"] = [r["collisions"] for r in runs]
+            if gap is not None:
+                entry["failure_m_into_gap"] = [round(_gap_position(f, r, gap), 2) for r in runs for f in r["failures"]]
+            gap_m[m] = entry
+        metrics["gap"] = gap_m
+    fails = [(r["method"], f) for r in records if r["experiment"] in ("field", "gap") for f in r["failures"]]
+    if _by(records, experiment="field") or _by(records, experiment="gap"):
+        per: dict[str, Any] = {}
+        for m in dict.fromkeys(r["method"] for r in records if r["experiment"] in ("field", "gap")):
+            c = Counter(f.get("cause", "other") for mm, f in fails if mm == m)
+            per[m] = {"modes": {k: c.get(k, 0) for k in FAILURE_MODES},
+                      "semantic": sum(c.get(k, 0) for k in SEMANTIC),
+                      "physical": sum(c.get(k, 0) for k in PHYSICAL),
+                      "other": c.get("other", 0), "total": sum(c.values())}
+        ratio = None
+        if "cfpp" in per and "lecropfollow" in per and per["lecropfollow"]["semantic"]:
+            ratio = per["cfpp"]["semantic"] / per["lecropfollow"]["semantic"]
+        metrics["failures"] = {"per_method": per, "semantic_ratio_cfpp_over_lecropfollow": ratio}
+    return metrics
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _figures(metrics: dict, out: Path, gap: tuple[float, float] | None) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    made = []
+    if "field" in metrics:
+        ms = list(metrics["field"])
+        fig, ax = plt.subplots(1, 2, figsize=(9, 3.4))
+        x = np.arange(len(ms))
+        ours = [metrics["field"][m]["collisions_mean"] for m in ms]
+        err = [metrics["field"][m]["collisions_std"] for m in ms]
+        paper = [PAPER["field"].get(m, (np.nan,))[0] for m in ms]
+        ax[0].bar(x - 0.2, ours, 0.4, yerr=err, label="ours (sim)", capsize=3)
+        ax[0].bar(x + 0.2, paper, 0.4, label="paper (field)", alpha=0.6)
+        ax[0].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=8)
+        ax[0].set_ylabel("collisions per run")
+        ax[0].legend(fontsize=7)
+        ax[1].bar(x - 0.2, [metrics["field"][m]["max_dist_max"] for m in ms], 0.4, label="ours (sim)")
+        ax[1].bar(x + 0.2, [PAPER["field"].get(m, (0, 0, np.nan))[2] for m in ms], 0.4, label="paper", alpha=0.6)
+        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=8)
+        ax[1].set_ylabel("max distance w/o collision [m]")
+        fig.suptitle("Field trials, flowering stage")
+        fig.tight_layout()
+        fig.savefig(out / "field.png", dpi=120)
+        plt.close(fig)
+        made.append("field.png")
+    if "gap" in metrics:
+        ms = list(metrics["gap"])
+        fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+        ax[0].boxplot([metrics["gap"][m]["collisions_per_run"] for m in ms], tick_labels=[LABELS.get(m, m) for m in ms])
+        ax[0].set_ylabel("collisions per run")
+        ax[0].tick_params(axis="x", labelsize=7, rotation=20)
+        x = np.arange(len(ms))
+        ax[1].bar(x - 0.2, [metrics["gap"][m]["success_rate"] * 100 for m in ms], 0.4, label="ours (sim)")
+        ax[1].bar(x + 0.2, [PAPER["gap_success"].get(m, np.nan) * 100 for m in ms], 0.4, label="paper", alpha=0.6)
+        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
+        ax[1].set_ylabel("success rate [%]")
+        ax[1].legend(fontsize=7)
+        fig.suptitle("Gap ablation (8.7 m gap, 15 runs per method)")
+        fig.tight_layout()
+        fig.savefig(out / "gap.png", dpi=120)
+        plt.close(fig)
+        made.append("gap.png")
+        if any(metrics["gap"][m].get("failure_m_into_gap") for m in ms):
+            fig, ax = plt.subplots(figsize=(7, 3))
+            for i, m in enumerate(ms):
+                pos = metrics["gap"][m].get("failure_m_into_gap", [])
+                ax.plot(pos, np.full(len(pos), i) + np.linspace(-0.15, 0.15, len(pos)), "x", ms=6)
+            ax.axvspan(0, (gap[1] - gap[0]) if gap else 0.0, color="orange", alpha=0.25, label="gap")
+            ax.set_yticks(range(len(ms)), [LABELS.get(m, m) for m in ms], fontsize=7)
+            ax.set_xlabel("collision position [m into the gap, travel direction]")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            fig.savefig(out / "gap_failure_positions.png", dpi=120)
+            plt.close(fig)
+            made.append("gap_failure_positions.png")
+    if "failures" in metrics:
+        per = metrics["failures"]["per_method"]
+        ms = list(per)
+        fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+        bottom = np.zeros(len(ms))
+        for mode in FAILURE_MODES:
+            vals = np.array([per[m]["modes"][mode] for m in ms], float)
+            ax[0].bar(range(len(ms)), vals, bottom=bottom, label=mode)
+            bottom += vals
+        ax[0].set_xticks(range(len(ms)), [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
+        ax[0].set_ylabel("collisions")
+        ax[0].legend(fontsize=6)
+        x = np.arange(len(ms))
+        ax[1].bar(x - 0.2, [per[m]["semantic"] for m in ms], 0.4, label="semantic")
+        ax[1].bar(x + 0.2, [per[m]["physical"] for m in ms], 0.4, label="physical")
+        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
+        ax[1].legend(fontsize=7)
+        fig.suptitle("Failure modes (field + gap runs, classified from telemetry)")
+        fig.tight_layout()
+        fig.savefig(out / "failures.png", dpi=120)
+        plt.close(fig)
+        made.append("failures.png")
+    return made
+
+
+
+def _fmt(x, nd=1):
+    return "–" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{nd}f}"
+
+
+def _report(metrics: dict, figures: list[str], meta: dict) -> str:
+    lines = ["# LeCropFollow experiments (simulation)", "",
+             f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, backend {meta.get('backend')}"
+             f" x{meta.get('workers')}, wall-clock {meta.get('wall_s', 0) / 60:.1f} min on this machine.",
+             f"Config: `{meta.get('config')}`", ""]
+    if "field" in metrics:
+        lines += ["## Field trials, flowering stage (Table III)", "",
+                  "| method | runs | collisions/run (ours) | paper | max dist w/o col. [m] (ours, max / mean) | paper |",
+                  "|---|---|---|---|---|---|"]
+        for m, s in metrics["field"].items():
+            p = PAPER["field"].get(m)
+            lines.append(f"| {LABELS.get(m, m)} | {s['runs']} | {_fmt(s['collisions_mean'])} ± {_fmt(s['collisions_std'])}"
+                         f" | {f'{p[0]} ± {p[1]}' if p else '–'} | {_fmt(s['max_dist_max'])} / {_fmt(s['max_dist_mean'])}"
+                         f" | {p[2] if p else '–'} |")
+        lines.append("")
+    if "harvested" in metrics:
+        h = metrics["harvested"]
+        s = h["lecropfollow"]
+        pc, pd = PAPER["harvested"]["collisions"], PAPER["harvested"]["max_dist"]
+        lines += ["## Harvested-stage generalisation", "",
+                  f"LeCropFollow, {s['runs']} runs: {_fmt(s['collisions_mean'])} ± {_fmt(s['collisions_std'])} collisions"
+                  f" (paper {pc[0]} ± {pc[1]}), max collision-free distance {_fmt(s['max_dist_mean'])} ± "
+                  f"{_fmt(s['max_dist_std'])} m (paper {pd[0]} ± {pd[1]})."]
+        for name in ("collisions", "distance"):
+            mw = h.get(f"mannwhitney_{name}")
+            if mw:
+                lines.append(f"- Mann–Whitney U (two-sided) vs flowering, {name}: U = {mw['U']:.1f}, p = {mw['p']:.3f}"
+                             f" (paper U = {PAPER['harvested'][f'U_{name}']}, p = {PAPER['harvested'][f'p_{name}']})")
+        lines.append("")
+    if "gap" in metrics:
+        lines += ["## Gap ablation (Fig. 6)", "", "| method | runs | success (ours) | paper | collisions/run median (mean) |",
+                  "|---|---|---|---|---|"]
+        for m, s in metrics["gap"].items():
+            p = PAPER["gap_success"].get(m)
+            lines.append(f"| {LABELS.get(m, m)} | {s['runs']} | {s['success_rate']:.1%} | {f'{p:.1%}' if p else '–'}"
+                         f" | {_fmt(s['collisions_median'])} ({_fmt(s['collisions_mean'], 2)}) |")
+        pos = [x for s in metrics["gap"].values() for x in s.get("failure_m_into_gap", [])]
+        if pos:
+            lines.append(f"\nCollision positions relative to the gap entry: median {np.median(pos):.1f} m "
+                         f"(paper: CF++ failures cluster around {PAPER['gap_failures_into_gap_m']} m into the gap).")
+        lines.append("")
+    if "failures" in metrics:
+        f = metrics["failures"]
+        lines += ["## Failure modes (Fig. 5)", "", "| method | " + " | ".join(FAILURE_MODES) + " | semantic | physical |",
+                  "|---|" + "---|" * (len(FAILURE_MODES) + 2)]
+        for m, s in f["per_method"].items():
+            lines.append(f"| {LABELS.get(m, m)} | " + " | ".join(str(s["modes"][k]) for k in FAILURE_MODES)
+                         + f" | {s['semantic']} | {s['physical']} |")
+        r = f["semantic_ratio_cfpp_over_lecropfollow"]
+        if {"cfpp", "lecropfollow"} <= set(f["per_method"]):
+            ratio = _fmt(r, 2) if r is not None else "undefined (LeCropFollow had no semantic failure)"
+            lines.append(f"\nSemantic failures CF++ / LeCropFollow: {ratio} (paper: 70 / 29 = 2.4x).")
+        lines.append("")
+    if figures:
+        lines += ["## Figures", ""] + [f"![{p}]({p})" for p in figures] + [""]
+    return "\n".join(lines)
+
+
+def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: tuple[float, float] | None) -> dict:
+    """Write metrics.json, CSV tables, figures and report.md; returns the metrics."""
+    from .field_protocol import write_json_atomic
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = aggregate(records, gap=gap)
+    payload = {"metrics": metrics, "seed": meta.get("seed"), "config": meta.get("config"),
+               "runs": [{k: v for k, v in r.items() if k != "path"} for r in records]}
+    write_json_atomic(payload, out / "metrics.json")
+    for exp in ("field", "gap"):
+        if exp in metrics:
+            _write_csv(out / f"{exp}.csv", [{"method": m, **{k: v for k, v in s.items() if not isinstance(v, list)}}
+                                            for m, s in metrics[exp].items()])
+    if "harvested" in metrics:
+        _write_csv(out / "harvested.csv", [{"method": "lecropfollow", **metrics["harvested"]["lecropfollow"]}])
+    _write_csv(out / "field_runs.csv", [{"run": r["index"] + 1, "method": r["method"], "direction": r["direction"],
+                                         "lane": r["lane"], "collisions": r["collisions"],
+                                         "max_dist_without_collision": r["max_dist_without_collision"]}
+                                        for r in records if r["experiment"] in ("field", "harvested")])
+    if "failures" in metrics:
+        _write_csv(out / "failures.csv", [{"method": m, **s["modes"], "semantic": s["semantic"], "physical": s["physical"]}
+                                          for m, s in metrics["failures"]["per_method"].items()])
+    figures = _figures(metrics, out, gap)
+    (out / "report.md").write_text(_report(metrics, figures, meta))
+    return metrics

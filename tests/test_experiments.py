@@ -1,0 +1,91 @@
+"""The experiment runner: jobs, backends (serial / worker processes / Ray) give the same records; report files."""
+
+import json
+
+import pytest
+from conftest import ROOT
+
+from lecrop_torchrl.evaluation.experiments import jobs_for, run_jobs
+from lecrop_torchrl.evaluation.report import aggregate, write_outputs
+
+SHORT = {"row_length": 15.0}
+
+
+def _jobs(runs=2):
+    return jobs_for("gap", root=str(ROOT), runs=runs, seed=5, overrides=SHORT, methods=["oracle"])
+
+
+def test_jobs_alternate_direction_and_cycle_lanes():
+    jobs = jobs_for("field", root=str(ROOT), runs=4, seed=0, overrides={"row_length": 5.0}, methods=["oracle", "crow"])
+    assert len(jobs) == 8
+    assert [j.direction for j in jobs[:4]] == [1, -1, 1, -1]
+    assert len({j.lane for j in jobs[:3]}) == 3  # left border, centre, right border
+    assert [j.seed for j in jobs[:4]] == [0, 1, 2, 3]
+    with pytest.raises(ValueError, match="experiment"):
+        jobs_for("nope", root=str(ROOT), runs=1, seed=0)
+
+
+def _strip(records):
+    return [{k: v for k, v in r.items() if k != "path"} for r in records]
+
+
+@pytest.mark.slow
+def test_backends_agree_and_ray_runs_locally():
+    jobs = _jobs()
+    serial = run_jobs(jobs, backend="serial")
+    process = run_jobs(jobs, backend="process", workers=2)
+    assert _strip(serial) == _strip(process)
+    ray = run_jobs(jobs, backend="ray", workers=2)
+    assert _strip(ray) == _strip(serial)
+    assert all(r["completed"] and r["collisions"] == 0 for r in serial)
+
+
+def test_aggregate_and_outputs(tmp_path):
+    """Constructed records -> success rates, Mann-Whitney, failure counts and every output file."""
+    def rec(exp, method, i, col, clear, causes=()):
+        return {"experiment": exp, "method": method, "index": i, "collisions": col, "max_dist_without_collision": clear,
+                "completed": True, "direction": 1 if i % 2 == 0 else -1, "lane": 1, "row_length": 22.0,
+                "failures": [{"x": 10.0, "cause": c} for c in causes], "path": []}
+
+    records = [rec("field", "lecropfollow", i, i % 3, 20.0 + i) for i in range(6)]
+    records += [rec("field", "cfpp", i, 2, 15.0, ["perception", "perception"]) for i in range(6)]
+    records += [rec("harvested", "lecropfollow", i, (i + 1) % 3, 22.0 + i) for i in range(6)]
+    records += [rec("gap", "cfpp", i, 1, 5.0, ["perception"]) for i in range(4)]
+    records += [rec("gap", "lecropfollow", i, 0, 22.0) for i in range(3)] + [rec("gap", "lecropfollow", 3, 1, 9.0, ["other"])]
+    m = aggregate(records, gap=(6.1, 14.8))
+    assert m["gap"]["lecropfollow"]["success_rate"] == 0.75 and m["gap"]["cfpp"]["success_rate"] == 0.0
+    assert m["gap"]["cfpp"]["failure_m_into_gap"][0] == pytest.approx(3.9)  # forward run: 10 - 6.1
+    assert m["gap"]["cfpp"]["failure_m_into_gap"][1] == pytest.approx(10.0 - (22.0 - 14.8))  # reverse run
+    assert 0 <= m["harvested"]["mannwhitney_collisions"]["p"] <= 1
+    assert m["failures"]["per_method"]["cfpp"]["semantic"] == 16
+    assert m["failures"]["per_method"]["lecropfollow"]["other"] == 1
+    write_outputs(records, tmp_path, meta={"seed": 0, "commit": "x"}, gap=(6.1, 14.8))
+    for name in ("report.md", "metrics.json", "field.csv", "gap.csv", "harvested.csv", "field_runs.csv",
+                 "failures.csv", "field.png", "gap.png", "failures.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(data["metrics"]) == {"field", "harvested", "gap", "failures"}
+    assert "Mann–Whitney" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_evaluate_recipe_reduced(tmp_path):
+    """evaluate.py experiment=all with one short run per method writes the report; same seed, same metrics."""
+    import subprocess
+    import sys
+
+    def run(out):
+        args = [sys.executable, str(ROOT / "recipes" / "evaluate.py"), "experiment=all", f"out_dir={out}",
+                "runs.field=1", "runs.harvested=1", "runs.gap=1", "+overrides.row_length=15",
+                "+methods.field=[crow,lecropfollow]", "+methods.gap=[cfpp,lecropfollow_prior]", "workers=2"]
+        proc = subprocess.run(args, capture_output=True, text=True, timeout=900, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return json.loads((out / "metrics.json").read_text())
+
+    a = run(tmp_path / "a")
+    assert set(a["metrics"]) == {"field", "harvested", "gap", "failures"}
+    assert set(a["metrics"]["gap"]) == {"cfpp", "lecropfollow_prior"}
+    for name in ("report.md", "field.csv", "gap.csv", "field_runs.csv", "gap.png"):
+        assert (tmp_path / "a" / name).exists(), name
+    b = run(tmp_path / "b")
+    assert a["metrics"] == b["metrics"]

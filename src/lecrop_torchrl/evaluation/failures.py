@@ -92,9 +92,10 @@ class Telemetry:
 
 
 def classify(tel: dict[str, np.ndarray], distance_since_spawn: float, *, dt: float = 0.05,
-             rules: FailureRules = FailureRules()) -> dict[str, Any]:
+             rules: FailureRules | None = None) -> dict[str, Any]:
     """Cause of one collision from the telemetry window ``tel`` (arrays, oldest first); returns the mode,
     its group and the evidence figures."""
+    rules = rules or FailureRules()
     omega = np.asarray(tel["omega"], float)
     n_recent = max(1, int(round(rules.perception_window_s / dt)))
     evidence = {

@@ -39,7 +39,7 @@ class RunResult:
 
 
 def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None,
-                       rules: FailureRules = FailureRules()) -> RunResult:
+                       rules: FailureRules | None = None) -> RunResult:
     """Drive ``env`` with ``policy`` (a TensorDict -> TensorDict callable writing ``action``) to the row end.
 
     ``env`` must be a crop-row env built with ``max_steps=None``; ``on_step(td)`` is called with every
@@ -48,6 +48,7 @@ def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None,
     telemetry of the preceding ``rules.window_s``), and the env is reset there with ``spawn_x``;
     ``truncated`` (row end) ends the run.
     """
+    rules = rules or FailureRules()
     td = env.reset()
     start = clear_start = float(td["info", "x_along_row"])
     failures, path, max_clear, steps, completed = [], [], 0.0, 0, False

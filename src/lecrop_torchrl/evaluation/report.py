@@ -127,6 +127,26 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
+def _paired_bars(ax, methods, a, b, labels, ylabel=None, fontsize=8, rotation=0):
+    """Two bars per method (``a`` left, ``b`` right, the second lighter), labelled x ticks, legend."""
+    x = np.arange(len(methods))
+    ax.bar(x - 0.2, a, 0.4, label=labels[0])
+    ax.bar(x + 0.2, b, 0.4, label=labels[1], alpha=0.6)
+    ax.set_xticks(x, [LABELS.get(m, m) for m in methods], fontsize=fontsize, rotation=rotation)
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+
+
+def _save(fig, out: Path, name: str, made: list[str]) -> None:
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=120)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    made.append(name)
+
+
 def _figures(metrics: dict, out: Path, gap: tuple[float, float] | None) -> list[str]:
     import matplotlib
 
@@ -137,41 +157,25 @@ def _figures(metrics: dict, out: Path, gap: tuple[float, float] | None) -> list[
     if "field" in metrics:
         ms = list(metrics["field"])
         fig, ax = plt.subplots(1, 2, figsize=(9, 3.4))
-        x = np.arange(len(ms))
-        ours = [metrics["field"][m]["collisions_mean"] for m in ms]
-        err = [metrics["field"][m]["collisions_std"] for m in ms]
-        paper = [PAPER["field"].get(m, (np.nan,))[0] for m in ms]
-        ax[0].bar(x - 0.2, ours, 0.4, yerr=err, label="ours (sim)", capsize=3)
-        ax[0].bar(x + 0.2, paper, 0.4, label="paper (field)", alpha=0.6)
-        ax[0].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=8)
-        ax[0].set_ylabel("collisions per run")
-        ax[0].legend(fontsize=7)
-        ax[1].bar(x - 0.2, [metrics["field"][m]["max_dist_max"] for m in ms], 0.4, label="ours (sim)")
-        ax[1].bar(x + 0.2, [PAPER["field"].get(m, (0, 0, np.nan))[2] for m in ms], 0.4, label="paper", alpha=0.6)
-        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=8)
-        ax[1].set_ylabel("max distance w/o collision [m]")
+        _paired_bars(ax[0], ms, [metrics["field"][m]["collisions_mean"] for m in ms],
+                     [PAPER["field"].get(m, (np.nan,))[0] for m in ms], ("ours (sim)", "paper (field)"),
+                     "collisions per run")
+        _paired_bars(ax[1], ms, [metrics["field"][m]["max_dist_max"] for m in ms],
+                     [PAPER["field"].get(m, (0, 0, np.nan))[2] for m in ms], ("ours (sim)", "paper (field)"),
+                     "max distance w/o collision [m]")
         fig.suptitle("Field trials, flowering stage")
-        fig.tight_layout()
-        fig.savefig(out / "field.png", dpi=120)
-        plt.close(fig)
-        made.append("field.png")
+        _save(fig, out, "field.png", made)
     if "gap" in metrics:
         ms = list(metrics["gap"])
         fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
         ax[0].boxplot([metrics["gap"][m]["collisions_per_run"] for m in ms], tick_labels=[LABELS.get(m, m) for m in ms])
         ax[0].set_ylabel("collisions per run")
         ax[0].tick_params(axis="x", labelsize=7, rotation=20)
-        x = np.arange(len(ms))
-        ax[1].bar(x - 0.2, [metrics["gap"][m]["success_rate"] * 100 for m in ms], 0.4, label="ours (sim)")
-        ax[1].bar(x + 0.2, [PAPER["gap_success"].get(m, np.nan) * 100 for m in ms], 0.4, label="paper", alpha=0.6)
-        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
-        ax[1].set_ylabel("success rate [%]")
-        ax[1].legend(fontsize=7)
-        fig.suptitle("Gap ablation (8.7 m gap, 15 runs per method)")
-        fig.tight_layout()
-        fig.savefig(out / "gap.png", dpi=120)
-        plt.close(fig)
-        made.append("gap.png")
+        _paired_bars(ax[1], ms, [metrics["gap"][m]["success_rate"] * 100 for m in ms],
+                     [PAPER["gap_success"].get(m, np.nan) * 100 for m in ms], ("ours (sim)", "paper"),
+                     "success rate [%]", fontsize=7, rotation=20)
+        fig.suptitle("Gap ablation (runs per method as configured)")
+        _save(fig, out, "gap.png", made)
         if any(metrics["gap"][m].get("failure_m_into_gap") for m in ms):
             fig, ax = plt.subplots(figsize=(7, 3))
             for i, m in enumerate(ms):
@@ -181,10 +185,7 @@ def _figures(metrics: dict, out: Path, gap: tuple[float, float] | None) -> list[
             ax.set_yticks(range(len(ms)), [LABELS.get(m, m) for m in ms], fontsize=7)
             ax.set_xlabel("collision position [m into the gap, travel direction]")
             ax.legend(fontsize=7)
-            fig.tight_layout()
-            fig.savefig(out / "gap_failure_positions.png", dpi=120)
-            plt.close(fig)
-            made.append("gap_failure_positions.png")
+            _save(fig, out, "gap_failure_positions.png", made)
     if "failures" in metrics:
         per = metrics["failures"]["per_method"]
         ms = list(per)
@@ -197,16 +198,10 @@ def _figures(metrics: dict, out: Path, gap: tuple[float, float] | None) -> list[
         ax[0].set_xticks(range(len(ms)), [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
         ax[0].set_ylabel("collisions")
         ax[0].legend(fontsize=6)
-        x = np.arange(len(ms))
-        ax[1].bar(x - 0.2, [per[m]["semantic"] for m in ms], 0.4, label="semantic")
-        ax[1].bar(x + 0.2, [per[m]["physical"] for m in ms], 0.4, label="physical")
-        ax[1].set_xticks(x, [LABELS.get(m, m) for m in ms], fontsize=7, rotation=20)
-        ax[1].legend(fontsize=7)
+        _paired_bars(ax[1], ms, [per[m]["semantic"] for m in ms], [per[m]["physical"] for m in ms],
+                     ("semantic", "physical"), "collisions", fontsize=7, rotation=20)
         fig.suptitle("Failure modes (field + gap runs, classified from telemetry)")
-        fig.tight_layout()
-        fig.savefig(out / "failures.png", dpi=120)
-        plt.close(fig)
-        made.append("failures.png")
+        _save(fig, out, "failures.png", made)
     return made
 
 

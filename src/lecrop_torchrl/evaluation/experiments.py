@@ -71,6 +71,8 @@ _POLICIES: dict[str, tuple[Any, Any]] = {}
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # one core per run: Mesa's llvmpipe would otherwise start a render thread per CPU in every worker
+    os.environ.setdefault("LP_NUM_THREADS", "1")
     import torch
 
     from lecrop_torchrl.envs import load_scenario, make_env

@@ -3,10 +3,11 @@
     python recipes/ship_agent.py run=outputs/train_agent/lecropfollow-s1 [out=checkpoints/lecropfollow]
         [nav=outputs/eval/gap_row/summary.json ...]
 
-``run`` is a ``recipes/train_agent.py`` output folder (its ``checkpoint.pt`` is read). The manifest holds
-the training config, env steps, updates, wall-clock time on this machine (summed over resumes), the
-training-time evaluation returns, the commit, and the summaries of any navigation runs passed as ``nav``
-(each a ``navigate.py`` ``summary.json``; their headline figures are copied in).
+``run`` is a ``recipes/train_agent.py`` output folder (its ``checkpoint.pt`` is read, or
+``checkpoint=best.pt``: the weights of the best training-world evaluation, written with ``keep_best=true``).
+The manifest holds the training config, env steps, updates, wall-clock time on this machine (summed over
+resumes), the training-time evaluation returns, the commit, and the summaries of any navigation runs passed
+as ``nav`` (each a ``navigate.py`` ``summary.json``; their headline figures are copied in).
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ def _commit() -> str:
     return sha.strip() + ("+dirty" if dirty else "")
 
 
-def ship(run: Path, out: Path, nav: list[Path]) -> dict:
-    ckpt = run / "checkpoint.pt"
+def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt") -> dict:
+    ckpt = run / checkpoint
     payload = read_checkpoint(ckpt)  # clear error if missing or corrupt
     agent = agent_from_checkpoint(ckpt)
     cfg = payload["extra"].get("config", {})
@@ -57,6 +58,7 @@ def ship(run: Path, out: Path, nav: list[Path]) -> dict:
         "env": cfg.get("env", {}),
         "config": cfg,
         "command": f"python recipes/train_agent.py --config-name lecropfollow (run folder {run})",
+        "selected_checkpoint": checkpoint,
         "env_steps": counters.get("env_step"),
         "agent_steps": counters.get("agent_step"),
         "updates": counters.get("updates"),
@@ -84,13 +86,13 @@ def main(argv: list[str] | None = None) -> None:
         key, _, value = item.partition("=")
         if key == "nav":
             nav.append(Path(value))
-        elif key in ("run", "out"):
+        elif key in ("run", "out", "checkpoint"):
             opts[key] = value
         else:
-            raise SystemExit(f"ship_agent: unknown option {key!r} (run=, out=, nav=)")
+            raise SystemExit(f"ship_agent: unknown option {key!r} (run=, out=, checkpoint=, nav=)")
     if "run" not in opts:
         raise SystemExit("ship_agent: run=<recipes/train_agent.py output folder> is required")
-    manifest = ship(Path(opts["run"]), Path(opts["out"]), nav)
+    manifest = ship(Path(opts["run"]), Path(opts["out"]), nav, opts.get("checkpoint", "checkpoint.pt"))
     print(json.dumps({k: manifest[k] for k in ("weights", "size_bytes", "env_steps", "wall_clock_s", "commit")}))
 
 

@@ -194,13 +194,15 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         with eval_csv.open("a", newline="") as f:
             csv.DictWriter(f, EVAL_FIELDS).writerow(row)
         logger.log_scalar("eval/return", row["return_mean"], step=row["env_step"])
-        if cfg.get("keep_best", False) and row["return_mean"] >= max(e["return_mean"] for e in evals):
+        fresh = [e["return_mean"] for e in evals if e["agent_step"] > started_at]
+        if cfg.get("keep_best", False) and fresh and row["return_mean"] >= max(fresh):
             # model selection on the training world's own evaluation (never on a test scenario)
             save_checkpoint(out / "best.pt", agent, None, counters=counters,
                             extra={"evals": evals, "config": cfg, "wall_s": prior_wall_s + time.time() - t0})
         if bar is not None:
             bar.write(f"eval @ {row['env_step']} env steps: {row['return_mean']:.1f} ± {row['return_std']:.1f}")
 
+    started_at = counters["agent_step"]  # keep_best: only weights this invocation trained
     bar = _progress(total_agent_steps, counters["agent_step"], bool(cfg.get("progress", True)))
     if payload is not None and counters["agent_step"]:
         # finish the checkpointed iteration: its updates (with the saved RNG) and eval

@@ -1,6 +1,6 @@
-# LeCropFollow's agent, the paper's recipe: train only in the cylinder world on the frozen backbone's heatmaps.
-#   python recipes/train_agent.py --config-name lecropfollow
-#   python recipes/ship_agent.py run=outputs/train_agent/lecropfollow-s1     # -> checkpoints/lecropfollow/
+# LeCropFollow's agent: train only in the cylinder world. The shipped agent is made by
+#   python recipes/train_lecropfollow.py       (recipes/config/train_lecropfollow.yaml: the two phases + ship)
+# which runs this config twice: analytic pre-training, then fine-tuning on the frozen backbone's heatmaps.
 defaults:
   - train_agent
   - override agent: cpu
@@ -12,13 +12,14 @@ env:
   scenario: tasks/train_cylinders.yaml
   perception: backbone        # the shipped agent must have seen backbone heatmaps
 agent:
-  batch_size: 128             # half the cpu config's: ~2x the updates per hour on 2 cores
+  seed_steps: 200
   buffer_size: 40000          # 107 kB per transition: 4.3 GB in memory
-steps: 30000
-eval_every: 3000
+steps: 1200
+eval_every: 200
 eval_episodes: 4
-eval_max_steps: 500
-checkpoint_every: 1000
+eval_max_steps: 300
+checkpoint_every: 400
+keep_best: true
 save_buffer: false            # 4 GB buffers do not go into checkpoints; resume refills from fresh episodes
-threads: 1                    # leaves the second core to the simulator-side work of other jobs
+threads: 2
 out: outputs/train_agent/lecropfollow-s${seed}

@@ -11,7 +11,8 @@ eval_every: 2000            # env steps
 eval_episodes: 5            # planned together in one batched planner call per step
 eval_max_steps: 1000        # agent steps per eval episode at most
 checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
-keep_best: false            # also write ${out}/best.pt (weights only) at each eval that ties or beats the best so far
+keep_best: false            # also write ${out}/best.pt at each eval that ties or beats this invocation's best so far
+                            # (evals of steps it trained itself: a resumed run never re-selects the resumed weights)
 save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
 buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
 resume: null                # path to a checkpoint.pt to continue

@@ -1,0 +1,60 @@
+"""The shipped LeCropFollow agent from nothing: analytic pre-training, backbone fine-tuning, ship.
+
+    python recipes/train_lecropfollow.py [seed=1] [ship_to=null]
+
+Runs ``recipes/train_agent.py``'s loop twice on ``recipes/config/lecropfollow.yaml`` (the cylinder world
+only): phase 1 on analytic heatmaps, phase 2 resumed on the frozen backbone's heatmaps with
+``keep_best=true``; then ``recipes/ship_agent.py`` writes ``phase 2``'s best weights and the manifest to
+``ship_to``. Why two phases: in our runs the agent drove whole 500-step training episodes after 400 steps
+on analytic heatmaps (eval return 198 +- 8) but not after 3-5 k steps trained on the backbone from scratch
+(25-40); see ``docs/lecropfollow.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from hydra import compose, initialize_config_dir  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from ship_agent import ship  # noqa: E402
+from train_agent import run  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parent / "config"
+
+
+def _phase(overrides: list[str]) -> dict:
+    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
+        return OmegaConf.to_container(compose("lecropfollow", overrides=overrides), resolve=True)
+
+
+def train_lecropfollow(cfg: DictConfig) -> dict:
+    common = [f"seed={cfg.seed}", f"out={cfg.out}"]
+    t0 = time.time()
+    run(_phase(common + list(cfg.pretrain)))
+    ckpt = Path(cfg.out) / "checkpoint.pt"
+    summary = run(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]))
+    out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}
+    if cfg.ship_to:
+        manifest = ship(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")
+        out["shipped"] = {k: manifest[k] for k in ("weights", "env_steps", "wall_clock_s", "commit")}
+    print(json.dumps(out, indent=1))
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``key=value`` overrides of ``recipes/config/train_lecropfollow.yaml`` (hydra's compose API: the two
+    phases compose ``lecropfollow.yaml`` themselves, which ``@hydra.main`` would not allow)."""
+    with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
+        cfg = compose("train_lecropfollow", overrides=list(sys.argv[1:] if argv is None else argv))
+    train_lecropfollow(cfg)
+
+
+if __name__ == "__main__":
+    main()

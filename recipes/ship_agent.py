@@ -57,7 +57,7 @@ def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt
         "parameters": agent.num_parameters(),
         "env": cfg.get("env", {}),
         "config": cfg,
-        "command": f"python recipes/train_agent.py --config-name lecropfollow (run folder {run})",
+        "command": f"python recipes/train_lecropfollow.py (run folder {run})",
         "selected_checkpoint": checkpoint,
         "env_steps": counters.get("env_step"),
         "agent_steps": counters.get("agent_step"),

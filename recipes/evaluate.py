@@ -11,7 +11,6 @@ every collision; ``all`` is field + harvested + gap (+ their failure modes).
 from __future__ import annotations
 
 import os
-import subprocess
 import time
 from pathlib import Path
 
@@ -19,6 +18,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import hydra  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from provenance import git_commit  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario  # noqa: E402
 from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, jobs_for, run_jobs  # noqa: E402
@@ -26,14 +26,6 @@ from lecrop_torchrl.evaluation.report import write_outputs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def evaluate(cfg: DictConfig) -> dict:
@@ -52,7 +44,7 @@ def evaluate(cfg: DictConfig) -> dict:
     records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address)
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
-    meta = {"commit": _commit(), "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
+    meta = {"commit": git_commit(short=True), "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
             "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg)}
     metrics = write_outputs(records, cfg.out_dir, meta=meta, gap=gap if "gap" in experiments else None)
     print(f"{len(records)} runs in {meta['wall_s'] / 60:.1f} min; wrote {Path(cfg.out_dir) / 'report.md'}")

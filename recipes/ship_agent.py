@@ -16,28 +16,21 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
 import torch
 
-from lecrop_torchrl.evaluation.field_protocol import write_json_atomic
-from lecrop_torchrl.world_model import agent_from_checkpoint, read_checkpoint, save_checkpoint
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from provenance import git_commit  # noqa: E402
+
+from lecrop_torchrl.evaluation.field_protocol import write_json_atomic  # noqa: E402
+from lecrop_torchrl.world_model import agent_from_checkpoint, read_checkpoint, save_checkpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 NAV_FIELDS = ("method", "scenario", "perception", "num_runs", "success_rate", "mean_collisions", "std_collisions",
               "mean_max_dist_without_collision", "wall_time_s")
-
-
-def _commit() -> str:
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return sha.strip() + ("+dirty" if dirty else "")
 
 
 def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt") -> dict:
@@ -69,7 +62,7 @@ def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt
             "navigation": [{k: json.loads(p.read_text()).get(k) for k in NAV_FIELDS} | {"summary": str(p)}
                            for p in nav],
         },
-        "commit": _commit(),
+        "commit": git_commit(mark_dirty=True),
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "torch": torch.__version__},
         "backbone": "checkpoints/rowfollownet/model.pt",
     }

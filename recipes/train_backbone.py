@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import time
 from pathlib import Path
 
@@ -17,18 +16,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import hydra  # noqa: E402
 import torch  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from provenance import git_commit  # noqa: E402
 
 from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone  # noqa: E402
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split  # noqa: E402
 from lecrop_torchrl.perception.metrics import evaluate  # noqa: E402
 from lecrop_torchrl.perception.training import predict, train  # noqa: E402
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def print_metrics(metrics: dict) -> None:
@@ -61,7 +54,7 @@ def main(cfg: DictConfig) -> None:
     metrics = evaluate(predict(model, heldout["images"], bf16=False), heldout)
     print_metrics(metrics)
     manifest = {
-        "config": OmegaConf.to_container(cfg, resolve=True), "commit": _commit(),
+        "config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(),
         "training_seconds": round(train_s, 1), "history": history,
         "train_frames": int(len(train_data["images"])), "heldout_frames": int(len(heldout["images"])),
         "parameters": int(sum(p.numel() for p in model.parameters())),

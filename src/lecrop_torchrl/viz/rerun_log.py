@@ -28,7 +28,8 @@ import matplotlib
 import numpy as np
 import rerun as rr
 
-from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, FILTER_NEW, scale_action
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, CONTROL_TIMESTEP, FILTER_NEW, scale_action
+from lecrop_torchrl.envs.transforms import HEATMAP_OBS_SCALE
 
 __all__ = ["HEATMAP_CHANNELS", "RolloutRecorder", "imagined_paths"]
 
@@ -146,8 +147,6 @@ class RolloutRecorder:
             self.rec.log("camera", rr.Image(td["pixels"].cpu().numpy()).compress(jpeg_quality=self.image_quality))
         heatmap = td.get("heatmap", None)
         if heatmap is None and "observation" in td.keys():
-            from lecrop_torchrl.envs.transforms import HEATMAP_OBS_SCALE
-
             n = int(np.prod(HEATMAP_SHAPE))
             heatmap = td["observation"][..., :n].reshape(HEATMAP_SHAPE) / HEATMAP_OBS_SCALE
         if heatmap is not None:
@@ -165,8 +164,6 @@ class RolloutRecorder:
         self.rec.log("state/offset", rr.Scalars(float(nxt["info", "offset"])))
         self.rec.log("state/heading_error", rr.Scalars(float(nxt["info", "heading_error"])))
         if bool(nxt["terminated"]):
-            from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
-
             kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
             p = nxt["info", "pose"].cpu().numpy().astype(float)
             self.rec.log("events", rr.TextLog(

@@ -5,12 +5,11 @@ Kept out of the library on purpose (recipes may import the library, never the re
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.envs import (
     CatTensors,
@@ -156,16 +155,6 @@ def make_eval_env(factory: Callable[[int], EnvBase], n: int, seed: int, primer: 
     """``n`` envs stepped together (one batched planner call per step)."""
     env = SerialEnv(n, [(lambda i=i: factory(seed + i)) for i in range(n)])
     return TransformedEnv(env, primer())
-
-
-def finite(metrics: dict[str, float]) -> bool:
-    """All values finite."""
-    return all(math.isfinite(v) for v in metrics.values())
-
-
-def stack_batch(sample: TensorDict) -> TensorDict:
-    """Ensure float32 observations/actions and the ``[B, H]`` layout the loss expects."""
-    return sample
 
 
 def plot_eval_curve(csv_path: str, png_path: str, *, title: str = "", threshold: float | None = None) -> None:

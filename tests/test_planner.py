@@ -186,6 +186,27 @@ def test_agrees_with_stock_torchrl_planner_on_the_toy():
     assert torch.allclose(theirs.squeeze(-1), torch.tensor([-0.3, 0.45]), atol=0.1)
 
 
+class ToyTermination(nn.Module):
+    """Logit > 0 (episode ended) once the position p = z[0] passes 0.5."""
+
+    def forward(self, z):
+        return (z[..., :1] - 0.5) * 100.0
+
+
+def test_episodic_planner_does_not_drive_through_a_predicted_termination():
+    """Reward prefers a = 0.8 (per step), but p > 0.5 ends the episode and forfeits the terminal value."""
+    torch.manual_seed(0)
+    seen = {}
+    for episodic in (False, True):
+        agent = toy_agent(c=0.0, w=0.1, terminal=0.0, episodic=episodic)
+        if episodic:
+            agent.termination.module = ToyTermination()
+        agent.q_ensemble.reduce_values = lambda z, a, **_: torch.full_like(z[..., :1], 5.0)  # alive is worth 5
+        seen[episodic] = float(plan(BatchedTdMpc2Planner(agent, mode="h1"), obs([0.8] * 4))["action"].mean())
+    assert seen[False] > 0.7  # blind to termination: takes the rewarding step into it
+    assert seen[True] < 0.5  # stays where it survives
+
+
 def test_bad_mode_is_rejected():
     with pytest.raises(ValueError, match="mode"):
         BatchedTdMpc2Planner(toy_agent(c=0, w=1, terminal=0), mode="greedy")

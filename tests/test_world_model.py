@@ -205,3 +205,20 @@ def test_fast_simnorm_equals_torchrl_simplicial_normalization():
     g1 = torch.autograd.grad((ours * torch.arange(64.0)).sum(), x)[0]
     g2 = torch.autograd.grad((ref * torch.arange(64.0)).sum(), x)[0]
     assert torch.allclose(g1, g2, atol=1e-5)
+
+
+def test_episodic_termination_head_learns_which_transitions_end():
+    """The head sees z' = d(h(o), a); episodes 'end' where the next observation's first feature > 0.5."""
+    torch.manual_seed(0)
+    agent = tiny_agent(episodic=True)
+    learner = TdMpc2Learner(agent)
+    batch = random_batch(agent, B=64)
+    batch["next", "terminated"] = batch["next", "observation"][..., :1] > 0.5
+    first = learner.update(batch)["loss_termination"]
+    for _ in range(80):
+        last = learner.update(batch)["loss_termination"]
+    assert last < 0.5 * first, (first, last)
+    assert "loss_termination" not in TdMpc2Learner(tiny_agent()).update(random_batch(tiny_agent()))
+    # the head is part of the model optimiser and of checkpoints
+    assert any(p is agent.termination.module[0].weight for g in learner.optim_model.param_groups for p in g["params"])
+    assert any(k.startswith("termination.") for k in agent.state_dict())

@@ -12,6 +12,7 @@ env:
   scenario: tasks/train_cylinders.yaml
   perception: backbone        # the shipped agent must have seen backbone heatmaps
 agent:
+  episodic: true              # a collision ends the episode: learn it (termination head) and plan with it
   seed_steps: 200
   buffer_size: 40000          # 107 kB per transition: 4.3 GB in memory
 steps: 1200

@@ -16,6 +16,9 @@ extended here because the stock planner falls short for this project:
 * only the **two sampled Q members** are evaluated (the stock reduce evaluates all five
   and discards three), and the inner loop calls the plain networks instead of building a
   TensorDict per call (fewer allocations);
+* **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
+  termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
+  no termination model, so it plans through collisions);
 * optional **bf16 autocast** for the network calls (AMX/AVX-512 on this CPU), scoring and
   refitting stay in fp32; see ``recipes/bench_agent.py`` for the equivalence check;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
@@ -102,6 +105,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         self._dyn = agent.world_model.dynamics.module
         self._rew = agent.world_model.reward_head.module
         self._pi = agent.policy_prior.module
+        self._term = agent.termination.module if agent.termination is not None else None
 
     # ------------------------------------------------------------ network calls
     def _autocast(self):
@@ -123,18 +127,26 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         return self.q_ensemble.reduce_values(z, a, reduction="avg", source="detached")
 
     def _imagined_return(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """Discounted H-step reward + terminal value for ``actions`` [..., H, A] from ``z`` [..., L]."""
+        """Discounted H-step reward + terminal value for ``actions`` [..., H, A] from ``z`` [..., L].
+
+        Episodic agents stop counting after the first step whose termination head says
+        "ended" (probability > 0.5): that step's reward counts, later ones and the terminal
+        value do not (TD-MPC2's episodic planning).
+        """
         q = self.q_ensemble
         value = torch.zeros(z.shape[:-1], dtype=torch.float32, device=z.device)
+        alive = torch.ones_like(value)
         discount = 1.0
         for t in range(actions.shape[-2]):
             za = self._za(z, actions[..., t, :])
             reward = two_hot_decode(self._rew(za).float(), q.vmin, q.vmax, q.num_bins).squeeze(-1)
             z = self._dyn(za)
-            value = value + discount * reward
+            value = value + discount * alive * reward
             discount *= self.discount
+            if self._term is not None:
+                alive = alive * (self._term(z).squeeze(-1) <= 0).float()  # logit <= 0: p(ended) <= 0.5
         terminal = self._q_avg_two(z, self._pi_sample(z)).squeeze(-1)
-        return value + discount * terminal
+        return value + discount * alive * terminal
 
     def _policy_rollout(self, z: torch.Tensor, horizon: int, sample: bool = True) -> torch.Tensor:
         """Actions of π unrolled through d for ``horizon`` steps: [..., horizon, A]."""

@@ -10,12 +10,14 @@ from .checkpoint import (
 )
 from .config import AgentConfig
 from .learner import NonFiniteLossError, TdMpc2Learner
+from .loss import EpisodicTdMpc2Loss
 from .math import SimNorm, symexp, symlog, two_hot, two_hot_ce, two_hot_decode
 
 __all__ = [
     "POLICY_OUT_KEYS",
     "AgentConfig",
     "CheckpointError",
+    "EpisodicTdMpc2Loss",
     "agent_from_checkpoint",
     "NonFiniteLossError",
     "SimNorm",

@@ -9,7 +9,8 @@ prior ``π`` is TorchRL's TD-MPC2 squashed-Gaussian prior in a ``TensorDictModul
 TensorDict keys: ``observation`` → ``latent``; (``latent``, ``action``) →
 ``("next", "latent")`` and ``("next", "reward_logits")``; ``latent`` → ``action``,
 ``mean``, ``log_std``, ``entropy``, ``scaled_entropy``; (``latent``, ``action``) →
-``q_logits`` [..., num_q, num_bins].
+``q_logits`` [..., num_q, num_bins]; with ``cfg.episodic`` also ``("next", "latent")`` →
+``("next", "termination_logits")`` [..., 1] (the termination head ``c``).
 """
 
 from __future__ import annotations
@@ -69,6 +70,16 @@ class TdMpc2Agent(nn.Module):
             out_keys=[("next", "reward_logits")],
         )
         self.world_model = WorldModel(encoder, dynamics, reward)
+        #: ``c(z')``: logit of "this transition ended the episode" (episodic tasks only)
+        self.termination = (
+            TensorDictModule(
+                make_mlp(L, 1, hidden),
+                in_keys=[("next", "latent")],
+                out_keys=[("next", "termination_logits")],
+            )
+            if cfg.episodic
+            else None
+        )
         self.policy_prior = TensorDictModule(
             _TdMpc2PolicyPrior(make_mlp(L, 2 * A, hidden), cfg.log_std_min, cfg.log_std_max),
             in_keys=["latent"],
@@ -92,8 +103,10 @@ class TdMpc2Agent(nn.Module):
         return list(self.world_model.encoder.parameters())
 
     def model_parameters(self) -> list[nn.Parameter]:
-        """Parameters of d, r and the online Q ensemble (target Q excluded)."""
+        """Parameters of d, r, c (episodic) and the online Q ensemble (target Q excluded)."""
         params = list(self.world_model.dynamics.parameters()) + list(self.world_model.reward_head.parameters())
+        if self.termination is not None:
+            params += list(self.termination.parameters())
         return params + list(self.q_ensemble.q_params.values(True, True))
 
     def num_parameters(self) -> int:

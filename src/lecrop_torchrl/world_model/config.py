@@ -40,6 +40,9 @@ class AgentConfig:
     q_dropout: float = 0.01
     log_std_min: float = -10.0
     log_std_max: float = 2.0
+    #: episodes end on failure (crop_row: collision): learn a termination head and cut imagined
+    #: returns after a predicted termination (TD-MPC2's episodic option; TorchRL 0.15 has none)
+    episodic: bool = False
     encoder: str = "mlp"  # "conv": small conv stem over the [3,56,80] heatmap (option, not default)
     heatmap_shape: tuple[int, int, int] = (3, 56, 80)
     # --- optimisation ---
@@ -52,6 +55,7 @@ class AgentConfig:
     consistency_coef: float = 20.0
     reward_coef: float = 0.1
     value_coef: float = 0.1
+    termination_coef: float = 1.0
     entropy_coef: float = 1e-4
     buffer_size: int = 1_000_000
     seed_steps: int = 5500

@@ -1,6 +1,7 @@
 """One TD-MPC2 update: model loss → model step, actor loss on imagined latents → actor step, EMA.
 
-The objective is TorchRL's ``TdMpc2Loss`` (verified in ``tests/test_world_model.py``).
+The objective is TorchRL's ``TdMpc2Loss`` (verified in ``tests/test_world_model.py``), with
+TD-MPC2's termination term added for episodic tasks (``loss.EpisodicTdMpc2Loss``).
 
 **Where the "Dyna-style" learning happens.** TD-MPC2 never trains the policy or the value
 on real next states alone: :meth:`TdMpc2Learner.update` first unrolls the latent dynamics
@@ -20,9 +21,8 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.objectives import TdMpc2Loss
-
 from .agent import TdMpc2Agent
+from .loss import EpisodicTdMpc2Loss
 
 __all__ = ["NonFiniteLossError", "TdMpc2Learner"]
 
@@ -44,7 +44,7 @@ class TdMpc2Learner:
         self.agent = agent
         #: run the forward passes under ``torch.autocast(cpu, bfloat16)`` (losses reduced in fp32)
         self.bf16 = bf16
-        self.loss = TdMpc2Loss(
+        self.loss = EpisodicTdMpc2Loss(
             agent.world_model,
             agent.policy_prior,
             agent.q_ensemble,
@@ -55,6 +55,8 @@ class TdMpc2Learner:
             reward_coef=cfg.reward_coef,
             value_coef=cfg.value_coef,
             entropy_coef=cfg.entropy_coef,
+            termination=agent.termination,
+            termination_coef=cfg.termination_coef,
         )
         self.optim_model = torch.optim.Adam(
             [
@@ -121,7 +123,9 @@ class TdMpc2Learner:
         self.optim_actor.step()
         self.agent.q_ensemble.soft_update_target(cfg.tau)
         self.num_updates += 1
+        extra = {"loss_termination": float(meta["loss_termination"])} if "loss_termination" in meta.keys() else {}
         return {
+            **extra,
             "loss_total": float(model_loss.detach()),
             "loss_consistency": float(meta["loss_consistency"].detach()),
             "loss_reward": float(meta["loss_reward"].detach()),

@@ -1,0 +1,58 @@
+"""TorchRL's ``TdMpc2Loss`` extended with TD-MPC2's termination term for episodic tasks.
+
+TorchRL 0.15's loss already cuts the TD target at ``("next", "terminated")``, but it has no
+termination *model*: the planner's imagined returns then run straight through a predicted
+collision, and the terminal ``Q`` of the post-collision latent (a latent no value target ever
+reached) counts as if the robot drove on. In crop_row every failure is such a termination, so
+the agent is told about a collision only by the one lost reward of the colliding step.
+
+:class:`EpisodicTdMpc2Loss` adds the official TD-MPC2 remedy: a head ``c(z')`` on each imagined
+next latent ``z_1..z_H`` of the model rollout, trained with binary cross-entropy against the
+stored ``terminated`` flags and weighted by ``termination_coef``. The planner
+(:mod:`lecrop_torchrl.planning.mppi`) stops accumulating reward and terminal value after the
+first step whose ``c`` exceeds one half.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.objectives import TdMpc2Loss
+
+__all__ = ["EpisodicTdMpc2Loss"]
+
+
+class EpisodicTdMpc2Loss(TdMpc2Loss):
+    """``TdMpc2Loss`` + ``termination_coef · BCE(c(z_{1..H}), terminated)`` when ``termination`` is given.
+
+    Args:
+        termination: the head ``c`` (``("next", "latent")`` → logits), or ``None`` for the
+            stock loss.
+        termination_coef: weight of the termination term (TD-MPC2: 1).
+        *args, **kwargs: forwarded to ``TdMpc2Loss``.
+    """
+
+    def __init__(self, *args, termination: TensorDictModule | None = None, termination_coef: float = 1.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.termination = termination
+        self.termination_coef = float(termination_coef)
+        self._latents: torch.Tensor | None = None
+
+    def _rollout(self, observation: torch.Tensor, action: torch.Tensor):
+        latents, rewards, q_logits = super()._rollout(observation, action)
+        self._latents = latents  # z_0..z_H with their graph, read once by model_loss
+        return latents, rewards, q_logits
+
+    def model_loss(self, sample: TensorDictBase) -> tuple[torch.Tensor, TensorDictBase]:
+        """The stock model loss, plus the termination term (``loss_termination`` in the metadata)."""
+        total, meta = super().model_loss(sample)
+        latents, self._latents = self._latents, None
+        if self.termination is None:
+            return total, meta
+        logits = self.termination.module(latents[..., 1:, :]).float()  # [B, H, 1]
+        terminated = sample.get(("next", self.tensor_keys.terminated)).reshape(logits.shape).to(logits.dtype)
+        loss = F.binary_cross_entropy_with_logits(logits, terminated)
+        meta.set("loss_termination", loss.detach())
+        return total + self.termination_coef * loss, meta

@@ -21,6 +21,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
+
 from .agent import TdMpc2Agent
 from .loss import EpisodicTdMpc2Loss
 

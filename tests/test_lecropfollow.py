@@ -75,7 +75,8 @@ def test_modes_of_the_shipped_agent(mode, horizon, elites):
 
 @pytest.mark.slow
 def test_short_lecropfollow_run_end_to_end_with_rrd(tmp_path):
-    """Shipped backbone + shipped agent drive a 3 m row; the .rrd holds every entity once per step."""
+    """Shipped backbone + shipped agent drive a 3 m row; the .rrd holds every entity once per step
+    (images every second step)."""
     env = make_env(TASKS / "train_cylinders.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
                    row_length=3.0, random_gaps={"per_100m": 0.0, "length": [1.0, 2.0]})
     policy = LeCropFollowPolicy()
@@ -87,10 +88,11 @@ def test_short_lecropfollow_run_end_to_end_with_rrd(tmp_path):
     rows = _entity_rows(path)
     steps = result.steps
     assert steps == 40 or result.completed
-    for entity in ["/camera", "/heatmap/vp", "/heatmap/left_row", "/heatmap/right_row", "/world/robot",
-                   "/world/imagined/elites", "/world/imagined/chosen", "/plan/pred_reward", "/plan/pred_value",
-                   "/action/v", "/action/omega"]:
+    for entity in ["/world/robot", "/world/imagined/elites", "/world/imagined/chosen", "/plan/pred_reward",
+                   "/plan/pred_value", "/action/v", "/action/omega"]:
         assert rows.get(entity) == steps, (entity, rows.get(entity), steps)
+    for entity in ["/camera", "/heatmap/vp", "/heatmap/left_row", "/heatmap/right_row"]:  # image_every=2
+        assert rows.get(entity) == (steps + 1) // 2, (entity, rows.get(entity), steps)
     assert rows["/world/plants"] == 1 and rows["/events"] >= 1
     assert rows.get("/world/path/run_0", 0) >= 1
     # a trained agent drives near v* = 0.9 m/s (40 steps: 1.8 m) on a clear row without a collision

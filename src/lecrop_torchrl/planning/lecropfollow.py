@@ -76,9 +76,8 @@ class LeCropFollowPolicy:
     def _predictions(self, td: TensorDictBase) -> None:
         """Predicted reward and value of the executed action, written under ``("planner", ...)``."""
         agent = self.agent
-        obs = td.get("observation").float().reshape(-1, agent.obs_dim)
+        z = td.get(("planner", "latent")).reshape(-1, agent.cfg.latent_dim)  # the planner's h(o): no second encoding
         action = td.get("action").float().reshape(-1, agent.action_dim)
-        z = agent.encoder(obs)
         za = torch.cat([z, action], -1)
         q = agent.q_ensemble
         reward = two_hot_decode(agent.world_model.reward_head.module(za), q.vmin, q.vmax, q.num_bins)

@@ -50,6 +50,7 @@ PLAN_KEYS = {
     "elite_returns": ("planner", "elite_returns"),  # [*B, K] predicted H-step return + terminal value
     "elite_weights": ("planner", "elite_weights"),  # [*B, K] MPPI weights (sum to 1)
     "chosen_actions": ("planner", "chosen_actions"),  # [*B, H, A] sequence whose first action is executed
+    "latent": ("planner", "latent"),  # [*B, L] h(observation), the latent planned from
 }
 
 
@@ -242,6 +243,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         with self._inference_components(), self._autocast():
             z = self._enc(flat)
             out = self.plan(z, prev, is_init)
+        out["latent"] = z
         tensordict.set(self.action_key, out["action"].reshape(*batch, self.action_dim).to(obs.dtype))
         tensordict.set(self.next_prev_mean_key, out["mean"].reshape(*batch, self.horizon, self.action_dim))
         if self.expose_plan:

@@ -78,19 +78,22 @@ class RolloutRecorder:
 
     Args:
         path: the ``.rrd`` to write.
-        image_quality: JPEG quality of the camera frames (keeps a 500-step run near 10 MB).
+        image_quality: JPEG quality of the camera frames and heatmaps.
+        image_every: log the camera and heatmaps every this many steps (the scalars, pose and
+            plan every step); 2 keeps a 500-step run near 10 MB.
         z: height at which paths and rollouts are drawn (m).
         path_every: re-log the driven path every this many steps (and at the end of each run).
     """
 
     def __init__(self, path: str | os.PathLike, *, application_id: str = "lecropfollow",
-                 image_quality: int = 80, z: float = 0.05, path_every: int = 10) -> None:
+                 image_quality: int = 80, image_every: int = 2, z: float = 0.05, path_every: int = 10) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.name}.tmp")
         self.rec = rr.RecordingStream(application_id)
         self.rec.save(str(self._tmp))
         self.image_quality = int(image_quality)
+        self.image_every = max(1, int(image_every))
         self.z = float(z)
         self.path_every = max(1, int(path_every))
         self.step = 0
@@ -143,17 +146,8 @@ class RolloutRecorder:
         info = td.get("info")
         pose = info["pose"].cpu().numpy().astype(float)
         command = info["command"].cpu().numpy().astype(float)
-        if "pixels" in td.keys():
-            self.rec.log("camera", rr.Image(td["pixels"].cpu().numpy()).compress(jpeg_quality=self.image_quality))
-        heatmap = td.get("heatmap", None)
-        if heatmap is None and "observation" in td.keys():
-            n = int(np.prod(HEATMAP_SHAPE))
-            heatmap = td["observation"][..., :n].reshape(HEATMAP_SHAPE) / HEATMAP_OBS_SCALE
-        if heatmap is not None:
-            hm = heatmap.float().cpu().numpy()
-            for c, name in enumerate(HEATMAP_CHANNELS):
-                ch = hm[c] / max(float(hm[c].max()), 1e-6)
-                self.rec.log(f"heatmap/{name}", rr.Image(_gray(ch)))
+        if self.step % self.image_every == 0:
+            self._log_images(td)
         self._log_robot(pose)
         self._log_plan(td, pose, command)
         action = td["action"].cpu().numpy().astype(float)
@@ -170,6 +164,19 @@ class RolloutRecorder:
                 f"collision ({kind}) at x={float(nxt['info', 'x_along_row']):.2f} m along the row", level="WARN"))
             self.rec.log("world/collisions", rr.Points3D([[p[0], p[1], self.z]], colors=[255, 0, 0], radii=0.12))
         self.step += 1
+
+    def _log_images(self, td) -> None:
+        if "pixels" in td.keys():
+            self.rec.log("camera", rr.Image(td["pixels"].cpu().numpy()).compress(jpeg_quality=self.image_quality))
+        heatmap = td.get("heatmap", None)
+        if heatmap is None and "observation" in td.keys():
+            n = int(np.prod(HEATMAP_SHAPE))
+            heatmap = td["observation"][..., :n].reshape(HEATMAP_SHAPE) / HEATMAP_OBS_SCALE
+        if heatmap is not None:
+            hm = heatmap.float().cpu().numpy()
+            for c, name in enumerate(HEATMAP_CHANNELS):
+                ch = hm[c] / max(float(hm[c].max()), 1e-6)
+                self.rec.log(f"heatmap/{name}", rr.Image(_gray(ch)).compress(jpeg_quality=self.image_quality))
 
     def _log_robot(self, pose: np.ndarray) -> None:
         x, y, yaw = pose

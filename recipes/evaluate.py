@@ -6,10 +6,15 @@
 Writes ``<out_dir>/report.md``, ``metrics.json``, CSV tables and PNG figures (see
 ``lecrop_torchrl.evaluation.report``). ``failures`` runs the field and gap experiments and classifies
 every collision; ``all`` is field + harvested + gap (+ their failure modes).
+
+Every finished run is written at once to ``<out_dir>/runs/`` (one JSON each); running the same command
+again after an interruption re-uses them (``resume=false`` starts over; new weights under
+``checkpoints/`` discard them automatically).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from pathlib import Path
@@ -28,6 +33,31 @@ ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
 
 
+def weights_fingerprint() -> str:
+    """sha256 over the shipped weights (``checkpoints/**/*.pt``): cached runs are only valid for these."""
+    h = hashlib.sha256()
+    for path in sorted((ROOT / "checkpoints").rglob("*.pt")):
+        h.update(str(path.relative_to(ROOT)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def run_cache(cache: Path, *, resume: bool) -> Path:
+    """``cache`` holding each finished run; emptied unless ``resume`` and written for the same weights."""
+    stamp = cache / "weights.sha256"
+    fingerprint = weights_fingerprint()
+    old = stamp.read_text().strip() if stamp.exists() else None
+    stale = [p for p in cache.glob("*.json")] if (not resume or old != fingerprint) else []
+    if stale:
+        why = "resume=false" if not resume else f"the weights changed ({old} -> {fingerprint})"
+        print(f"evaluate: discarding {len(stale)} cached runs in {cache}: {why}")
+        for p in stale:
+            p.unlink()
+    cache.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(fingerprint + "\n")
+    return cache
+
+
 def evaluate(cfg: DictConfig) -> dict:
     experiments = EXPANDS.get(cfg.experiment, (cfg.experiment,))
     for e in experiments:
@@ -38,10 +68,11 @@ def evaluate(cfg: DictConfig) -> dict:
     jobs = []
     for e in experiments:
         jobs += jobs_for(e, root=str(ROOT), runs=int(cfg.runs[EXPERIMENTS[e][2]]), seed=int(cfg.seed),
-                         overrides=overrides, methods=methods.get(e), perception=cfg.perception)
-    jobs = [j.__class__(**{**j.__dict__, "max_steps": int(cfg.max_steps_per_run)}) for j in jobs]
+                         overrides=overrides, methods=methods.get(e), perception=cfg.perception,
+                         max_steps=int(cfg.max_steps_per_run))
     t0 = time.time()
-    records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address)
+    records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address,
+                       cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume)))
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
     meta = {"commit": git_commit(short=True), "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),

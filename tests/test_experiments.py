@@ -1,5 +1,6 @@
 """The experiment runner: jobs, backends (serial / worker processes / Ray) give the same records; report files."""
 
+import dataclasses
 import json
 
 import pytest
@@ -38,6 +39,22 @@ def test_backends_agree_and_ray_runs_locally():
     ray = run_jobs(jobs, backend="ray", workers=2)
     assert _strip(ray) == _strip(serial)
     assert all(r["completed"] and r["collisions"] == 0 for r in serial)
+
+
+def test_finished_runs_are_cached_and_reused(tmp_path, monkeypatch):
+    """Each finished run is stored at once; a rerun (resume) only runs what is missing or changed."""
+    import lecrop_torchrl.evaluation.experiments as ex
+
+    jobs = _jobs(runs=3)
+    calls = []
+    monkeypatch.setattr(ex, "run_job", lambda job: calls.append(job.index) or {"index": job.index, "seed": job.seed})
+    first = run_jobs(jobs, backend="serial", cache_dir=tmp_path)
+    assert calls == [0, 1, 2] and len(list(tmp_path.glob("*.json"))) == 3
+    (tmp_path / sorted(p.name for p in tmp_path.glob("*.json"))[1]).unlink()  # as if killed before run 1 ended
+    changed = [jobs[0], jobs[1], dataclasses.replace(jobs[2], max_steps=123)]
+    calls.clear()
+    again = run_jobs(changed, backend="serial", cache_dir=tmp_path)
+    assert calls == [1, 2] and again == first
 
 
 def test_aggregate_and_outputs(tmp_path):
@@ -87,5 +104,6 @@ def test_evaluate_recipe_reduced(tmp_path):
     assert set(a["metrics"]["gap"]) == {"cfpp", "lecropfollow_prior"}
     for name in ("report.md", "field.csv", "gap.csv", "field_runs.csv", "gap.png"):
         assert (tmp_path / "a" / name).exists(), name
-    b = run(tmp_path / "b")
+    assert len(list((tmp_path / "a" / "runs").glob("*.json"))) == 5  # each finished run, for a resume
+    b = run(tmp_path / "b")  # a fresh out_dir: nothing cached, every run again
     assert a["metrics"] == b["metrics"]

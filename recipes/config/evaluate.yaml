@@ -11,6 +11,7 @@ backend: process          # serial | process | ray
 workers: 2                # worker processes / Ray CPUs (one run per core)
 ray_address: null         # an existing Ray cluster (ray.init(address=...)); null starts a local one
 max_steps_per_run: 20000
+resume: true              # re-use the finished runs in ${out_dir}/runs (same jobs, same weights)
 
 defaults:
   - _self_

@@ -13,8 +13,10 @@ built (the backbone and the agent load once per worker, not once per run).
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,7 +49,8 @@ class Job:
 
 
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
-             methods: Iterable[str] | None = None, perception: str | None = None) -> list[Job]:
+             methods: Iterable[str] | None = None, perception: str | None = None,
+             max_steps: int = 20000) -> list[Job]:
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes."""
     from lecrop_torchrl.envs import load_scenario
 
@@ -61,7 +64,7 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     for method in methods or default_methods:
         for i in range(runs):
             out.append(Job(experiment, method, path, i, seed + i, scenario.lanes[i % len(scenario.lanes)],
-                           -1 if i % 2 else 1, ov, perception))
+                           -1 if i % 2 else 1, ov, perception, int(max_steps)))
     return out
 
 
@@ -106,27 +109,74 @@ def _tqdm(total: int, desc: str):
     return tqdm(total=total, desc=desc, unit="run", dynamic_ncols=True)
 
 
+def _job_file(cache_dir: Path, job: Job) -> Path:
+    return cache_dir / f"{job.experiment}-{job.method}-{job.index:02d}-s{job.seed}.json"
+
+
+def _job_key(job: Job) -> dict[str, Any]:
+    return json.loads(json.dumps(dataclasses.asdict(job)))  # tuples -> lists, as read back from JSON
+
+
+def _cached(cache_dir: Path | None, job: Job) -> dict[str, Any] | None:
+    """The stored record of ``job`` if ``cache_dir`` holds one written for exactly this job."""
+    if cache_dir is None:
+        return None
+    path = _job_file(cache_dir, job)
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return stored["record"] if stored.get("job") == _job_key(job) else None
+
+
+def _store(cache_dir: Path | None, job: Job, record: dict[str, Any]) -> None:
+    if cache_dir is None:
+        return
+    path = _job_file(cache_dir, job)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps({"job": _job_key(job), "record": record}))
+    os.replace(tmp, path)
+
+
 def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
-             ray_address: str | None = None) -> list[dict[str, Any]]:
-    """Run ``jobs`` on ``backend``; results come back in job order."""
+             ray_address: str | None = None, cache_dir: str | os.PathLike | None = None) -> list[dict[str, Any]]:
+    """Run ``jobs`` on ``backend``; results come back in job order.
+
+    With ``cache_dir`` every finished run is written there at once (one JSON per job, atomically), and a
+    job whose record is already there (same job fields) is not run again: an interrupted evaluation
+    resumes where it stopped. The caller keeps the cache consistent with the weights it evaluates.
+    """
     if backend not in ("serial", "process", "ray"):
         raise ValueError(f"backend={backend!r}: expected serial, process or ray")
-    results: list[dict[str, Any] | None] = [None] * len(jobs)
-    bar = _tqdm(len(jobs), f"{len(jobs)} runs on {backend} x{workers if backend != 'serial' else 1}")
+    cache = Path(cache_dir) if cache_dir is not None else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+    results: list[dict[str, Any] | None] = [_cached(cache, job) for job in jobs]
+    todo = [i for i, r in enumerate(results) if r is None]
+    reused = len(jobs) - len(todo)
+    bar = _tqdm(len(jobs), f"{len(jobs)} runs on {backend} x{workers if backend != 'serial' else 1}"
+                + (f" ({reused} from {cache})" if reused else ""))
+    bar.update(reused)
+
+    def finish(i: int, record: dict[str, Any]) -> None:
+        results[i] = record
+        _store(cache, jobs[i], record)
+        bar.update(1)
+
     try:
-        if backend == "serial" or workers <= 1 and backend == "process":
-            for i, job in enumerate(jobs):
-                results[i] = run_job(job)
-                bar.update(1)
+        if not todo:
+            pass
+        elif backend == "serial" or workers <= 1 and backend == "process":
+            for i in todo:
+                finish(i, run_job(jobs[i]))
         elif backend == "process":
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+                futures = {pool.submit(run_job, jobs[i]): i for i in todo}
                 for fut in as_completed(futures):
-                    results[futures[fut]] = fut.result()
-                    bar.update(1)
+                    finish(futures[fut], fut.result())
         else:
             import ray
 
@@ -137,12 +187,11 @@ def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
                 started = True
             try:
                 remote = ray.remote(num_cpus=1)(run_job)
-                pending = {remote.remote(job): i for i, job in enumerate(jobs)}
+                pending = {remote.remote(jobs[i]): i for i in todo}
                 while pending:
                     done, _ = ray.wait(list(pending), num_returns=1)
                     for ref in done:
-                        results[pending.pop(ref)] = ray.get(ref)
-                        bar.update(1)
+                        finish(pending.pop(ref), ray.get(ref))
             finally:
                 if started:
                     ray.shutdown()

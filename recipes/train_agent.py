@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -33,6 +34,7 @@ from typing import Any
 
 import torch
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (crop_row with perception=backbone)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from agent_utils import EpisodeWriter, env_factory, evaluate, make_buffer, make_eval_env  # noqa: E402

@@ -207,10 +207,11 @@ def test_fast_simnorm_equals_torchrl_simplicial_normalization():
     assert torch.allclose(g1, g2, atol=1e-5)
 
 
-def test_episodic_termination_head_learns_which_transitions_end():
+@pytest.mark.parametrize("pos_weight", [1.0, 30.0])
+def test_episodic_termination_head_learns_which_transitions_end(pos_weight):
     """The head sees z' = d(h(o), a); episodes 'end' where the next observation's first feature > 0.5."""
     torch.manual_seed(0)
-    agent = tiny_agent(episodic=True)
+    agent = tiny_agent(episodic=True, termination_pos_weight=pos_weight)
     learner = TdMpc2Learner(agent)
     batch = random_batch(agent, B=64)
     batch["next", "terminated"] = batch["next", "observation"][..., :1] > 0.5

@@ -56,6 +56,8 @@ class AgentConfig:
     reward_coef: float = 0.1
     value_coef: float = 0.1
     termination_coef: float = 1.0
+    #: weight of the (rare) terminal transitions in the termination BCE (1: TD-MPC2's plain BCE)
+    termination_pos_weight: float = 1.0
     entropy_coef: float = 1e-4
     buffer_size: int = 1_000_000
     seed_steps: int = 5500

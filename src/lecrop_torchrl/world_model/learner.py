@@ -58,6 +58,7 @@ class TdMpc2Learner:
             entropy_coef=cfg.entropy_coef,
             termination=agent.termination,
             termination_coef=cfg.termination_coef,
+            termination_pos_weight=cfg.termination_pos_weight,
         )
         self.optim_model = torch.optim.Adam(
             [

@@ -31,13 +31,17 @@ class EpisodicTdMpc2Loss(TdMpc2Loss):
         termination: the head ``c`` (``("next", "latent")`` → logits), or ``None`` for the
             stock loss.
         termination_coef: weight of the termination term (TD-MPC2: 1).
+        termination_pos_weight: weight of the terminal transitions in the BCE (TD-MPC2: 1); they are
+            rare (about one in a hundred crop_row transitions), so a plain BCE learns "never ends".
         *args, **kwargs: forwarded to ``TdMpc2Loss``.
     """
 
-    def __init__(self, *args, termination: TensorDictModule | None = None, termination_coef: float = 1.0, **kwargs):
+    def __init__(self, *args, termination: TensorDictModule | None = None, termination_coef: float = 1.0,
+                 termination_pos_weight: float = 1.0, **kwargs):
         super().__init__(*args, **kwargs)
         self.termination = termination
         self.termination_coef = float(termination_coef)
+        self.termination_pos_weight = float(termination_pos_weight)
         self._latents: torch.Tensor | None = None
 
     def _rollout(self, observation: torch.Tensor, action: torch.Tensor):
@@ -53,6 +57,7 @@ class EpisodicTdMpc2Loss(TdMpc2Loss):
             return total, meta
         logits = self.termination.module(latents[..., 1:, :]).float()  # [B, H, 1]
         terminated = sample.get(("next", self.tensor_keys.terminated)).reshape(logits.shape).to(logits.dtype)
-        loss = F.binary_cross_entropy_with_logits(logits, terminated)
+        pos_weight = logits.new_tensor(self.termination_pos_weight)
+        loss = F.binary_cross_entropy_with_logits(logits, terminated, pos_weight=pos_weight)
         meta.set("loss_termination", loss.detach())
         return total + self.termination_coef * loss, meta

@@ -25,3 +25,7 @@ min_std: 0.05
 max_std: 2.0
 prior_coef: 0.2
 planner_mode: full
+# episodic tasks (a failure ends the episode): termination head, see docs/agent.md
+episodic: false
+termination_coef: 1.0
+termination_pos_weight: 1.0

@@ -18,3 +18,7 @@ num_samples: 64
 num_elites: 8
 num_pi_trajs: 8
 planner_mode: full
+# episodic tasks (a failure ends the episode): termination head, see docs/agent.md
+episodic: false
+termination_coef: 1.0
+termination_pos_weight: 1.0

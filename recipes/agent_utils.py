@@ -158,7 +158,7 @@ def make_eval_env(factory: Callable[[int], EnvBase], n: int, seed: int, primer: 
 
 
 def plot_eval_curve(csv_path: str, png_path: str, *, title: str = "", threshold: float | None = None) -> None:
-    """Eval return (mean ± std over episodes, min/max band) against env steps, from ``eval.csv``."""
+    """Eval return (mean ± std over episodes, min/max band) against env steps (``step``), from ``eval.csv``."""
     import csv as _csv
 
     import matplotlib
@@ -168,7 +168,7 @@ def plot_eval_curve(csv_path: str, png_path: str, *, title: str = "", threshold:
 
     with open(csv_path, newline="") as f:
         rows = list(_csv.DictReader(f))
-    x = [int(r["env_step"]) for r in rows]
+    x = [int(r["step"]) for r in rows]
     mean = [float(r["return_mean"]) for r in rows]
     std = [float(r["return_std"]) for r in rows]
     lo = [float(r["return_min"]) for r in rows]
@@ -179,7 +179,7 @@ def plot_eval_curve(csv_path: str, png_path: str, *, title: str = "", threshold:
     ax.plot(x, mean, marker="o", label=f"eval return (mean of {rows[0]['episodes'] if rows else '?'} episodes)")
     if threshold is not None:
         ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"{threshold:g}")
-    ax.set_xlabel("env steps (simulator control steps; action repeat 2)")
+    ax.set_xlabel("env steps (env.step calls, as TD-MPC2 and TorchRL count them)")
     ax.set_ylabel("return")
     ax.set_ylim(0, 1000)
     ax.set_title(title)

@@ -52,7 +52,7 @@ def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt
         "config": cfg,
         "command": f"python recipes/train_lecropfollow.py (run folder {run})",
         "selected_checkpoint": checkpoint,
-        "env_steps": counters.get("env_step"),
+        "env_steps": counters.get("agent_step"),
         "agent_steps": counters.get("agent_step"),
         "updates": counters.get("updates"),
         "episodes": counters.get("episodes"),

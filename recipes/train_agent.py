@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import sys
 import time
@@ -54,7 +53,9 @@ from lecrop_torchrl.world_model import (  # noqa: E402
 )
 from lecrop_torchrl.world_model.checkpoint import set_rng_state  # noqa: E402
 
-EVAL_FIELDS = ["agent_step", "env_step", "return_mean", "return_std", "return_min", "return_max", "episodes", "wall_s"]
+#: ``step``: env.step calls (TD-MPC2's and TorchRL's count; dm_control's action repeat happens inside one);
+#: ``sim_step``: simulator control steps = step x action repeat
+EVAL_FIELDS = ["step", "sim_step", "return_mean", "return_std", "return_min", "return_max", "episodes", "wall_s"]
 
 
 class TrainingDiverged(RuntimeError):
@@ -99,9 +100,9 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     agent_cfg = AgentConfig.from_dict(cfg["agent"], where="agent config")
     factory = make_env or env_factory(cfg)
     repeat = int(cfg["env"].get("action_repeat", 1))
-    total_agent_steps = math.ceil(int(cfg["steps"]) / repeat)
-    eval_every = max(1, int(cfg["eval_every"]) // repeat)
-    ckpt_every = max(1, int(cfg["checkpoint_every"]) // repeat)
+    total_agent_steps = int(cfg["steps"])
+    eval_every = max(1, int(cfg["eval_every"]))
+    ckpt_every = max(1, int(cfg["checkpoint_every"]))
     max_eval_steps = int(cfg.get("eval_max_steps", 1000))
 
     payload = None
@@ -121,7 +122,7 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(out / "buffer"),
     )
     writer = EpisodeWriter(buffer)
-    counters = {"agent_step": 0, "env_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
+    counters = {"agent_step": 0, "sim_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
     history: list[dict[str, float]] = []
     evals: list[dict[str, float]] = []
 
@@ -173,7 +174,7 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
             counters["updates"] += 1
             history.append({"agent_step": step, **metrics})
         for k, v in metrics.items():
-            logger.log_scalar(f"train/{k}", v, step=counters["env_step"])
+            logger.log_scalar(f"train/{k}", v, step=counters["agent_step"])
 
     def maybe_eval(step: int) -> None:
         nonlocal eval_env
@@ -183,8 +184,8 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
             eval_env = make_eval_env(factory, int(cfg["eval_episodes"]), seed + 10_000, eval_planner.make_tensordict_primer)
         returns = torch.tensor(evaluate(eval_env, eval_planner, max_steps=max_eval_steps))
         row = {
-            "agent_step": step,
-            "env_step": step * repeat,
+            "step": step,
+            "sim_step": step * repeat,
             "return_mean": float(returns.mean()),
             "return_std": float(returns.std()) if len(returns) > 1 else 0.0,
             "return_min": float(returns.min()),
@@ -195,14 +196,14 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         evals.append(row)
         with eval_csv.open("a", newline="") as f:
             csv.DictWriter(f, EVAL_FIELDS).writerow(row)
-        logger.log_scalar("eval/return", row["return_mean"], step=row["env_step"])
-        fresh = [e["return_mean"] for e in evals if e["agent_step"] > started_at]
+        logger.log_scalar("eval/return", row["return_mean"], step=step)
+        fresh = [e["return_mean"] for e in evals if e["step"] > started_at]
         if cfg.get("keep_best", False) and fresh and row["return_mean"] >= max(fresh):
             # model selection on the training world's own evaluation (never on a test scenario)
             save_checkpoint(out / "best.pt", agent, None, counters=counters,
                             extra={"evals": evals, "config": cfg, "wall_s": prior_wall_s + time.time() - t0})
         if bar is not None:
-            bar.write(f"eval @ {row['env_step']} env steps: {row['return_mean']:.1f} ± {row['return_std']:.1f}")
+            bar.write(f"eval @ {step} steps: {row['return_mean']:.1f} ± {row['return_std']:.1f}")
 
     started_at = counters["agent_step"]  # keep_best: only weights this invocation trained
     bar = _progress(total_agent_steps, counters["agent_step"], bool(cfg.get("progress", True)))
@@ -223,11 +224,11 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         try:
             for data in collector:
                 counters["agent_step"] += 1
-                counters["env_step"] += repeat
+                counters["sim_step"] += repeat
                 step = counters["agent_step"]
                 for ret in writer.add(data):
                     counters["episodes"] += 1
-                    logger.log_scalar("train/episode_return", ret, step=counters["env_step"])
+                    logger.log_scalar("train/episode_return", ret, step=step)
                 if step % ckpt_every == 0 or step >= total_agent_steps:
                     save()
                 if step >= total_agent_steps and cfg.get("stop_before_update", False):
@@ -236,7 +237,7 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
                 maybe_eval(step)
                 if bar is not None:
                     bar.update(1)
-                    bar.set_postfix(env_steps=counters["env_step"], sps=f"{step / max(time.time() - t0, 1e-9):.1f}", refresh=False)
+                    bar.set_postfix(episodes=counters["episodes"], sps=f"{step / max(time.time() - t0, 1e-9):.1f}", refresh=False)
                 if step >= total_agent_steps:
                     break
         finally:

@@ -180,3 +180,12 @@ def test_hydra_config_composes_for_both_envs():
     assert dmc.env.name == "dmc" and dmc.agent.name == "cpu" and dmc.task == "cartpole-balance"
     assert crop.env.perception == "backbone" and crop.agent.latent_dim == 512
     AgentConfig.from_dict(dict(crop.agent))
+
+
+def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
+    """TD-MPC2 and TorchRL count env.step calls; the action repeat only scales the simulator steps."""
+    cfg = config(tmp_path, steps=120, eval_every=60, stop_before_update=True)
+    cfg["env"]["action_repeat"] = 2
+    summary = train_agent.run(cfg, make_env=toy_factory())
+    assert summary["counters"]["agent_step"] == 120 and summary["counters"]["sim_step"] == 240
+    assert [(e["step"], e["sim_step"]) for e in summary["evals"]] == [(60, 120)]

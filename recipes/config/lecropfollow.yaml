@@ -13,6 +13,7 @@ env:
   perception: backbone        # the shipped agent must have seen backbone heatmaps
 agent:
   episodic: true              # a collision ends the episode: learn it (termination head) and plan with it
+  termination_pos_weight: 30.0  # collisions are ~1 in 100 transitions: weight them in the termination BCE
   seed_steps: 200
   buffer_size: 40000          # 107 kB per transition: 4.3 GB in memory
 steps: 1200

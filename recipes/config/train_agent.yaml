@@ -6,10 +6,11 @@ defaults:
 
 task: cartpole-balance      # dm_control "<domain>-<task>" (env=dmc); only names the run for env=crop_row
 seed: 1
-steps: 20000                # env steps (simulator control steps = agent steps x env.action_repeat)
-eval_every: 2000            # env steps
+steps: 20000                # env steps = env.step calls (TD-MPC2's and TorchRL's count; the simulator
+                            # makes env.action_repeat control steps per env step, inside DMControlEnv)
+eval_every: 1000            # env steps
 eval_episodes: 5            # planned together in one batched planner call per step
-eval_max_steps: 1000        # agent steps per eval episode at most
+eval_max_steps: 1000        # env steps per eval episode at most
 checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
 keep_best: false            # also write ${out}/best.pt at each eval that ties or beats this invocation's best so far
                             # (evals of steps it trained itself: a resumed run never re-selects the resumed weights)

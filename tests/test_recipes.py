@@ -79,3 +79,10 @@ def test_bench_env_writes_json(tmp_path):
                                                  "serial2_analytic", "parallel2_analytic"}
     assert all(v > 0 for v in figures["env"]["steps_per_s"].values())
     assert "machine" in figures
+
+
+def test_diagnose_agent_prints_value_against_return_and_the_probe():
+    proc = _run(str(ROOT / "recipes" / "diagnose_agent.py"), "episodes=1", "max_steps=15", "probe_episodes=1",
+                cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "corr(Q, return)" in proc.stdout and "heading-error probe on" in proc.stdout

@@ -3,7 +3,7 @@ seed: 1
 out: outputs/train_agent/lecropfollow-s${seed}
 ship_to: checkpoints/lecropfollow     # null: do not ship
 # phase 1: analytic heatmaps (cheap, and what the early agent learns fastest from), train_agent overrides
-pretrain: [env.perception=analytic, steps=400, eval_every=400, eval_max_steps=500, keep_best=false]
+pretrain: [env.perception=analytic, steps=600, eval_every=300, eval_max_steps=300, keep_best=false]
 # phase 2: resume on the frozen backbone's heatmaps; best.pt = best training-world eval of this phase
-finetune: [env.perception=backbone, steps=1200, eval_every=200, eval_max_steps=300, keep_best=true]
+finetune: [env.perception=backbone, steps=1400, eval_every=200, eval_max_steps=300, keep_best=true]
 

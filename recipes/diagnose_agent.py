@@ -1,0 +1,129 @@
+"""What a crop_row agent has learned: its value against the return that followed, and a latent probe.
+
+    python recipes/diagnose_agent.py checkpoint=outputs/train_agent/<run>/checkpoint.pt [perception=analytic]
+
+1. Rolls the deterministic planner out in ``scenario`` for ``episodes`` episodes and prints, every few
+   steps, the predicted ``Q(z, a)`` of the executed action beside the discounted return that actually
+   followed, the termination head's ``p(ended)`` of the predicted next latent (episodic agents), the
+   lateral offset, the heading error and the steering command. A value that does not fall as the robot
+   drifts towards the lane edge is a value that has not learned the danger.
+2. Drives ``probe_episodes`` episodes with smoothed random steering and fits a ridge probe from the latent
+   ``h(o)`` to the heading error (R² on a held-out third), beside the same probe on a random projection of
+   the raw observation: whether the latent carries what steering needs.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+from torchrl.envs.utils import step_mdp  # noqa: E402
+
+from lecrop_torchrl.envs import make_env  # noqa: E402
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: float) -> list[dict[str, float]]:
+    """One deterministic episode: per-step predictions and the discounted return that followed."""
+    agent = policy.agent
+    td, rows = env.reset(), []
+    policy.reset()
+    for _ in range(max_steps):
+        td = policy(td)
+        z, a = td["planner", "latent"].reshape(1, -1), td["action"].reshape(1, -1).float()
+        p_end = float("nan")
+        if agent.termination is not None:
+            with torch.no_grad():
+                z_next = agent.world_model.dynamics.module(torch.cat([z, a], -1))
+                p_end = float(torch.sigmoid(agent.termination.module(z_next)))
+        td = env.step(td)
+        nxt = td["next"]
+        rows.append({"q": float(td["planner", "pred_value"]), "reward": float(nxt["reward"]), "p_end": p_end,
+                     "offset": float(nxt["info", "offset"]), "heading": float(nxt["info", "heading_error"]),
+                     "omega_cmd": float(td["action"].reshape(-1)[1]), "terminated": bool(nxt["terminated"])})
+        if bool(nxt["done"]):
+            break
+        td = step_mdp(td)
+    ret = 0.0
+    for row in reversed(rows):
+        ret = row["reward"] + discount * ret * (0.0 if row["terminated"] else 1.0)
+        row["return"] = ret
+    return rows
+
+
+def ridge_r2(x: np.ndarray, y: np.ndarray, lam: float = 1e-2) -> float:
+    """Held-out R² of a ridge regression (train on two thirds, test on the rest)."""
+    n = len(y)
+    idx = np.random.default_rng(0).permutation(n)
+    tr, te = idx[: 2 * n // 3], idx[2 * n // 3:]
+    xa = np.c_[x, np.ones(n)]
+    w = np.linalg.solve(xa[tr].T @ xa[tr] + lam * np.eye(xa.shape[1]), xa[tr].T @ y[tr])
+    return float(1 - ((xa[te] @ w - y[te]) ** 2).mean() / y[te].var())
+
+
+def probe(policy: LeCropFollowPolicy, cfg: DictConfig) -> tuple[float, float, int]:
+    """R² of the heading error from the latent and from a random projection of the observation."""
+    agent = policy.agent
+    latents, observations, heading = [], [], []
+    for k in range(int(cfg.probe_episodes)):
+        env = make_env(cfg.scenario, perception=cfg.perception, seed=int(cfg.seed) + 100 + k, max_steps=200)
+        td, a = env.reset(), torch.zeros(2)
+        g = torch.Generator().manual_seed(k)
+        for _ in range(200):
+            a = (0.8 * a + 0.5 * torch.randn(2, generator=g)).clamp(-1, 1)
+            a[0] = 0.5
+            td["action"] = a.clone()
+            with torch.no_grad():
+                latents.append(agent.encoder(td["observation"].float()[None]).squeeze(0).numpy())
+            observations.append(td["observation"].numpy())
+            td = env.step(td)
+            heading.append(float(td["next", "info", "heading_error"]))
+            if bool(td["next", "done"]):
+                break
+            td = step_mdp(td)
+        env.close()
+    obs = np.asarray(observations)
+    projection = np.random.default_rng(1).normal(size=(obs.shape[1], latents[0].shape[0])) / np.sqrt(obs.shape[1])
+    y = np.asarray(heading)
+    return ridge_r2(np.asarray(latents), y), ridge_r2(obs @ projection, y), len(y)
+
+
+@hydra.main(config_path="config", config_name="diagnose_agent", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(int(cfg.threads))
+    torch.manual_seed(int(cfg.seed))
+    if not Path(cfg.scenario).exists() and (ROOT / cfg.scenario).exists():
+        cfg.scenario = str(ROOT / cfg.scenario)
+    policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT)
+    discount = float(policy.agent.cfg.discount)
+    for k in range(int(cfg.episodes)):
+        env = make_env(cfg.scenario, perception=cfg.perception, seed=int(cfg.seed) + k, max_steps=int(cfg.max_steps))
+        rows = value_rollout(policy, env, int(cfg.max_steps), discount)
+        env.close()
+        end = "collision" if rows[-1]["terminated"] else "no collision"
+        print(f"episode {k}: {len(rows)} steps, {end}")
+        print("   step       Q  return  p(ended)  offset  heading  omega_cmd")
+        every = max(1, len(rows) // 10)
+        for i in sorted(set(range(0, len(rows), every)) | {len(rows) - 1}):
+            r = rows[i]
+            print(f"  {i:5d} {r['q']:7.2f} {r['return']:7.2f} {r['p_end']:9.3f} {r['offset']:+7.3f} "
+                  f"{r['heading']:+8.3f} {r['omega_cmd']:+10.2f}")
+        q, ret = np.array([r["q"] for r in rows]), np.array([r["return"] for r in rows])
+        corr = float(np.corrcoef(q, ret)[0, 1]) if q.std() > 1e-9 and ret.std() > 1e-9 else float("nan")
+        print(f"  Q spread {q.std():.3f} (return spread {ret.std():.2f}); corr(Q, return) = {corr:.2f}")
+    if int(cfg.probe_episodes):
+        r2_latent, r2_random, n = probe(policy, cfg)
+        print(f"heading-error probe on {n} states: R² {r2_latent:.2f} from h(o), {r2_random:.2f} from a random "
+              f"{policy.agent.cfg.latent_dim}-d projection of the observation")
+
+
+if __name__ == "__main__":
+    main()

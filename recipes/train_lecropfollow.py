@@ -35,7 +35,7 @@ def _phase(overrides: list[str]) -> dict:
 
 
 def train_lecropfollow(cfg: DictConfig) -> dict:
-    common = [f"seed={cfg.seed}", f"out={cfg.out}"]
+    common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}"]
     t0 = time.time()
     run(_phase(common + list(cfg.pretrain)))
     ckpt = Path(cfg.out) / "checkpoint.pt"

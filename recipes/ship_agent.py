@@ -39,6 +39,7 @@ def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt
     agent = agent_from_checkpoint(ckpt)
     cfg = payload["extra"].get("config", {})
     counters = payload["counters"]
+    commit = git_commit(mark_dirty=True)  # before writing: the new weights would make the tree dirty
     out.mkdir(parents=True, exist_ok=True)
     weights = save_checkpoint(out / "agent.pt", agent, None, counters=counters, extra={"config": cfg})
     evals = payload["extra"].get("evals", [])
@@ -62,7 +63,7 @@ def ship(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpoint.pt
             "navigation": [{k: json.loads(p.read_text()).get(k) for k in NAV_FIELDS} | {"summary": str(p)}
                            for p in nav],
         },
-        "commit": git_commit(mark_dirty=True),
+        "commit": commit,
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "torch": torch.__version__},
         "backbone": "checkpoints/rowfollownet/model.pt",
     }

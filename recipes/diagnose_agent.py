@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -27,8 +26,6 @@ from torchrl.envs.utils import step_mdp  # noqa: E402
 
 from lecrop_torchrl.envs import make_env  # noqa: E402
 from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: float) -> list[dict[str, float]]:
@@ -100,8 +97,6 @@ def probe(policy: LeCropFollowPolicy, cfg: DictConfig) -> tuple[float, float, in
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(int(cfg.seed))
-    if not Path(cfg.scenario).exists() and (ROOT / cfg.scenario).exists():
-        cfg.scenario = str(ROOT / cfg.scenario)
     policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT)
     discount = float(policy.agent.cfg.discount)
     for k in range(int(cfg.episodes)):

@@ -47,7 +47,7 @@ def run_cache(cache: Path, *, resume: bool) -> Path:
     stamp = cache / "weights.sha256"
     fingerprint = weights_fingerprint()
     old = stamp.read_text().strip() if stamp.exists() else None
-    stale = [p for p in cache.glob("*.json")] if (not resume or old != fingerprint) else []
+    stale = list(cache.glob("*.json")) if (not resume or old != fingerprint) else []
     if stale:
         why = "resume=false" if not resume else f"the weights changed ({old} -> {fingerprint})"
         print(f"evaluate: discarding {len(stale)} cached runs in {cache}: {why}")

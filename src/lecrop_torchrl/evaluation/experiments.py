@@ -164,11 +164,11 @@ def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
         bar.update(1)
 
     try:
-        if not todo:
-            pass
-        elif backend == "serial" or workers <= 1 and backend == "process":
+        if backend == "serial" or workers <= 1 and backend == "process":
             for i in todo:
                 finish(i, run_job(jobs[i]))
+        elif not todo:
+            pass  # everything came from the cache: start no worker pool or Ray
         elif backend == "process":
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed

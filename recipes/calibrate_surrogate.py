@@ -59,14 +59,28 @@ def _plot(rows: list[dict], path: Path):
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(cfg.threads)
     model = load_backbone(cfg.weights)
-    table, rows, report = {"stages": {}}, [], {}
+    out = Path(cfg.out)
+    # a run over some stages keeps the others' calibration and comparison rows
+    table = yaml.safe_load(CALIBRATED.read_text()) if CALIBRATED.is_file() else {"stages": {}}
+    previous = json.loads(out.with_suffix(".json").read_text()) if out.with_suffix(".json").is_file() else {}
+    rows = [r for r in previous.get("rows", []) if r["stage"] not in cfg.stages]
+    report = {k: v for k, v in previous.get("stages", {}).items() if k not in cfg.stages}
     for stage in cfg.stages:
         data = load_split(cfg.data, "heldout", (stage,))
         backbone = predict(model, data["images"])
         ref = condition_stats(backbone, data)
         before = condition_stats(surrogate_heatmaps(data, SurrogateParams()), data)
-        bar = tqdm(total=cfg.rounds * sum(len(v) for v in SEARCH.values()), desc=f"calibrating {stage}")
-        params, score = calibrate(backbone, data, rounds=cfg.rounds, progress=lambda bar=bar: bar.update(1))
+        # the search is local (coordinate descent, then Powell): continuing from the stage's current
+        # calibration can only improve on it; "default" starts over
+        start = None
+        if cfg.start == "calibrated" and stage in table.get("stages", {}):
+            start = SurrogateParams(**table["stages"][stage])
+        elif cfg.start not in ("calibrated", "default"):
+            raise SystemExit(f"start must be 'calibrated' or 'default', got {cfg.start!r}")
+        bar = tqdm(total=cfg.rounds * sum(len(v) for v in SEARCH.values()) + cfg.refine_evals,
+                   desc=f"calibrating {stage}")
+        params, score = calibrate(backbone, data, rounds=cfg.rounds, start=start, refine_evals=cfg.refine_evals,
+                                  progress=lambda bar=bar: bar.update(1))
         bar.close()
         after = condition_stats(surrogate_heatmaps(data, params), data)
         table["stages"][stage] = dataclasses.asdict(params)
@@ -79,8 +93,9 @@ def main(cfg: DictConfig) -> None:
         print(f"{stage}: worst relative deviation {worst:.1%} ({'within' if worst <= 0.25 else 'outside'} 25 %)")
     CALIBRATED.write_text("# written by recipes/calibrate_surrogate.py: surrogate parameters per stage\n"
                           + yaml.safe_dump(table, sort_keys=True))
-    out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    order = {"flowering": 0, "harvested": 1, "cylinders": 2}
+    rows.sort(key=lambda r: order.get(r["stage"], 3))
     (out.with_suffix(".json")).write_text(json.dumps({"rows": rows, "stages": report, "params": table}, indent=2))
     lines = ["| stage | condition | channel | frames | entropy backbone | entropy surrogate | kp err backbone | "
              "kp err surrogate | entropy ratio | kp err ratio |", "|" + "---|" * 10]

@@ -75,8 +75,10 @@ def evaluate(cfg: DictConfig) -> dict:
                        cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume)))
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
+    timed = [r["compute_s"] for r in records if "compute_s" in r]
     meta = {"commit": git_commit(short=True), "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
-            "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg)}
+            "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg),
+            "compute_s": {"runs_timed": len(timed), "sum": round(sum(timed), 1)}}
     metrics = write_outputs(records, cfg.out_dir, meta=meta, gap=gap if "gap" in experiments else None)
     print(f"{len(records)} runs in {meta['wall_s'] / 60:.1f} min; wrote {Path(cfg.out_dir) / 'report.md'}")
     return metrics

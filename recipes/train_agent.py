@@ -113,9 +113,10 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     obs_dim = env.observation_spec["observation"].shape[-1]
     action_dim = env.action_spec.shape[-1]
     agent = TdMpc2Agent(agent_cfg, obs_dim, action_dim)
-    learner = TdMpc2Learner(agent)
-    planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=bool(cfg.get("fast", False)))
-    eval_planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=bool(cfg.get("fast", False)))
+    fast = bool(cfg.get("fast", False))
+    learner = TdMpc2Learner(agent, bf16=fast)
+    planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=fast)
+    eval_planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=fast)
     env = env.append_transform(planner.make_tensordict_primer()) if isinstance(env, TransformedEnv) else TransformedEnv(env, planner.make_tensordict_primer())
     buffer = make_buffer(
         int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size,

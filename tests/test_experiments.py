@@ -27,7 +27,7 @@ def test_jobs_alternate_direction_and_cycle_lanes():
 
 
 def _strip(records):
-    return [{k: v for k, v in r.items() if k != "path"} for r in records]
+    return [{k: v for k, v in r.items() if k not in ("path", "compute_s")} for r in records]  # timing differs
 
 
 @pytest.mark.slow
@@ -105,5 +105,6 @@ def test_evaluate_recipe_reduced(tmp_path):
     for name in ("report.md", "field.csv", "gap.csv", "field_runs.csv", "gap.png"):
         assert (tmp_path / "a" / name).exists(), name
     assert len(list((tmp_path / "a" / "runs").glob("*.json"))) == 5  # each finished run, for a resume
+    assert "worker-min over 5 timed runs" in (tmp_path / "a" / "report.md").read_text()
     b = run(tmp_path / "b")  # a fresh out_dir: nothing cached, every run again
     assert a["metrics"] == b["metrics"]

@@ -77,3 +77,38 @@ def test_gap_makes_the_left_channel_diffuse_and_displaced():
     assert err_gap[1] > err_full[1]  # ... and its mode moves away from the true keypoint
     assert abs(ent_gap[2] - ent_full[2]) < 0.3  # right channel unchanged
     assert err_gap[2] < 12.0 and err_full[2] < 12.0
+
+
+def _synthetic_frames(n: int = 72, seed: int = 0) -> dict:
+    """Ground truth of ``n`` frames: a third full rows, a third with a gap on the left, a third occluded."""
+    rng = np.random.default_rng(seed)
+    kp = np.stack([keypoints_from_pose(rng.uniform(-0.1, 0.1), math.radians(rng.uniform(-8, 8)), 0.75)
+                   for _ in range(n)])
+    vis = np.ones((n, 3))
+    occ = np.zeros(n)
+    third = n // 3
+    vis[third:2 * third, 1] = rng.uniform(0.0, 0.3, third)
+    occ[2 * third:] = rng.uniform(0.4, 0.8, n - 2 * third)
+    return {"keypoints": kp, "visibility": vis, "occlusion": occ}
+
+
+def test_calibration_recovers_a_known_surrogate():
+    """Known answer: 'backbone' heatmaps drawn from the surrogate itself with other parameters (same noise
+    draws, so the target is an exact optimum); one round of grid search + a short Powell refinement must
+    bring every condition's median entropy and keypoint error close to it (within 30 %; the recipe's four
+    rounds and 600 evaluations aim at 25 %), starting from the defaults that are far off."""
+    from lecrop_torchrl.perception.analytic import SurrogateParams
+    from lecrop_torchrl.perception.calibration import _log_ratios, calibrate, condition_stats, surrogate_heatmaps
+
+    data = _synthetic_frames(120)
+    target = SurrogateParams(sigma_sharp=2.4, sigma_gain=0.5, jitter=1.0, vp_jitter=0.2, jitter_gain=1.0,
+                             vp_jitter_gain=0.0, occlusion_weight=0.4, diffuse_weight=0.0, floor=0.02)
+    reference = surrogate_heatmaps(data, target)
+    ref = condition_stats(reference, data)
+    assert set(ref) == {"full", "gap", "occlusion"}
+    start = SurrogateParams()
+    before = np.abs(_log_ratios(condition_stats(surrogate_heatmaps(data, start), data), ref)).max()
+    params, _ = calibrate(reference, data, rounds=1, start=start, refine_evals=60)
+    after = np.abs(_log_ratios(condition_stats(surrogate_heatmaps(data, params), data), ref)).max()
+    assert before > 2 * np.log(1.25)  # the defaults are far outside the goal ...
+    assert after < np.log(1.3)  # ... the calibrated surrogate close to it

@@ -70,8 +70,21 @@ def test_simnorm_groups_sum_to_one_in_encoder_and_dynamics():
 
 
 def test_fast_mish_equals_mish():
-    x = torch.linspace(-30, 30, 2001)
-    assert torch.allclose(FastMish()(x), torch.nn.functional.mish(x), atol=1e-5)
+    """Same values (no overflow far out), same gradient, same result with and without autograd, bf16 too."""
+    x = torch.linspace(-100, 100, 4001)
+    ref = torch.nn.functional.mish(x.double())
+    with torch.no_grad():
+        assert torch.allclose(FastMish()(x).double(), ref, atol=1e-5)
+    xg = x.clone().requires_grad_(True)
+    y = FastMish()(xg)
+    assert torch.allclose(y.double(), ref, atol=1e-5)
+    y.sum().backward()
+    xr = x.double().requires_grad_(True)
+    torch.nn.functional.mish(xr).sum().backward()
+    assert torch.allclose(xg.grad.double(), xr.grad, atol=1e-5)
+    xb = x.bfloat16()
+    assert FastMish()(xb).dtype == torch.bfloat16
+    assert torch.allclose(FastMish()(xb).float(), torch.nn.functional.mish(xb.float()), atol=0.5, rtol=1e-2)
 
 
 def test_component_shapes_and_q_ensemble_vmap():

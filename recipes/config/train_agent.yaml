@@ -19,7 +19,7 @@ buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13
 resume: null                # path to a checkpoint.pt to continue
 utd: 1                      # updates per agent step after seeding
 pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)
-fast: false                 # bf16 autocast in the planner
+fast: false                 # bf16 autocast in the planner and the learner's update (AMX/AVX-512 on this CPU)
 threads: 1                  # torch threads
 logger: csv                 # csv | tensorboard | wandb (offline)
 progress: true

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,7 @@ def run_job(job: Job) -> dict[str, Any]:
     from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
     from lecrop_torchrl.evaluation.methods import make_policy
 
+    t0 = time.perf_counter()
     torch.set_num_threads(1)
     torch.manual_seed(job.seed)
     np.random.seed(job.seed % 2**32)
@@ -100,6 +102,7 @@ def run_job(job: Job) -> dict[str, Any]:
     path = result.path if result.path is not None and len(result.path) else np.zeros((0, 2))
     record["path"] = path[:: max(1, len(path) // 400)].round(3).tolist()  # thinned, for the figures
     env.close()
+    record["compute_s"] = round(time.perf_counter() - t0, 1)  # this run's wall-clock in its worker (not in metrics)
     return record
 
 

@@ -215,6 +215,12 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
              f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, backend {meta.get('backend')}"
              f" x{meta.get('workers')}, wall-clock {meta.get('wall_s', 0) / 60:.1f} min on this machine.",
              f"Config: `{meta.get('config')}`", ""]
+    compute = meta.get("compute_s")
+    if compute and compute.get("runs_timed"):
+        lines[-1:-1] = [f"Run compute time (each run's wall-clock in its worker, cached runs included where timed): "
+                        f"{compute['sum'] / 60:.1f} worker-min over {compute['runs_timed']} timed runs, i.e. "
+                        f"{compute['sum'] / 60 / max(int(meta.get('workers') or 1), 1):.1f} min on "
+                        f"{meta.get('workers')} workers without the cache.", ""]
     if "field" in metrics:
         lines += ["## Field trials, flowering stage (Table III)", "",
                   "| method | runs | collisions/run (ours) | paper | max dist w/o col. [m] (ours, max / mean) | paper |",

@@ -27,7 +27,8 @@ class SurrogateParams:
     sigma_sharp: float = 1.4  # spread with full evidence
     sigma_gain: float = 3.0  # extra spread (x sigma_sharp) when evidence is gone
     sigma_outer: float = 4.0  # spread of the mode on the outer row
-    jitter: float = 0.4  # peak jitter with full evidence
+    jitter: float = 0.4  # row peak jitter with full evidence
+    vp_jitter: float = 0.4  # vanishing-point peak jitter with full evidence
     jitter_gain: float = 4.0  # extra jitter when evidence is gone
     vp_jitter_gain: float = 6.0
     occlusion_weight: float = 0.8  # how much an occluded view removes evidence
@@ -86,7 +87,8 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
     limits = np.array([HEATMAP_SHAPE[2], HEATMAP_SHAPE[1]], float)
     gains = np.array([p.vp_jitter_gain, p.jitter_gain, p.jitter_gain])
     noise = rng.normal(0.0, 1.0, (5, 2))
-    sharp = np.clip(kp + noise[:3] * (p.jitter * (1.0 + gains * lack))[:, None], 0.0, limits)
+    base = np.array([p.vp_jitter, p.jitter, p.jitter])
+    sharp = np.clip(kp + noise[:3] * (base * (1.0 + gains * lack))[:, None], 0.0, limits)
     alt = np.concatenate([sharp[:1], np.clip(outer + 1.5 * noise[3:], 0.0, limits)])
     centers = np.concatenate([sharp, alt])
     sigmas = np.concatenate([p.sigma_sharp * (1.0 + p.sigma_gain * lack),

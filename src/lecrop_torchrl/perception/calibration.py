@@ -2,8 +2,10 @@
 
 For every held-out frame we have the backbone's heatmap and the ground truth the surrogate needs
 (keypoints, visibility, occlusion). Per stage we search the surrogate's parameters (coordinate descent on
-a small grid) so that, in each condition (full row, gap, occlusion) and channel, its median spatial
-entropy and median keypoint error match the backbone's; the goal is every ratio within 25 %.
+a small grid, then a bounded continuous refinement with scipy's Powell method) so that, in each
+condition (full row, gap, occlusion) and channel, its median spatial entropy and median keypoint error
+match the backbone's; the goal is every ratio within 25 %. The surrogate's noise is drawn with one fixed
+seed for every candidate (common random numbers), so the objective is deterministic.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.optimize import minimize
 
 from lecrop_torchrl.perception.analytic import SurrogateParams, render_heatmap, spatial_entropy
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of
@@ -20,14 +23,15 @@ from lecrop_torchrl.perception.metrics import keypoint_errors
 SEARCH = {
     "diffuse_weight": [0.0, 0.1, 0.25, 0.5, 1.0],
     "evidence_scale": [0.3, 0.5, 0.7, 0.85, 1.0],
-    "sigma_sharp": [0.8, 1.1, 1.3, 1.5, 1.7, 2.0, 2.4, 3.2],
+    "sigma_sharp": [0.6, 0.8, 1.1, 1.3, 1.5, 1.7, 2.0, 2.4, 3.2],
     "sigma_gain": [0.1, 0.2, 0.35, 0.5, 1.0, 2.0, 3.0],
     "sigma_outer": [2.0, 3.0, 4.0, 6.0, 9.0],
     "jitter": [0.1, 0.3, 0.45, 0.6, 0.8, 1.0, 1.6, 2.5],
+    "vp_jitter": [0.05, 0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.0, 1.6],
     "jitter_gain": [0.0, 0.5, 1.0, 2.0, 4.0, 8.0],
     "vp_jitter_gain": [0.0, 0.5, 1.0, 2.0, 4.0, 6.0, 10.0],
     "occlusion_weight": [0.0, 0.2, 0.4, 0.6, 0.8],
-    "floor": [0.005, 0.02, 0.05, 0.1, 0.2, 0.35],
+    "floor": [0.001, 0.005, 0.02, 0.05, 0.1, 0.2, 0.35],
     "vp_diffuse": [1.0, 1.5, 2.0, 3.0],
 }
 
@@ -74,14 +78,15 @@ def _log_ratios(sur: dict, ref: dict) -> np.ndarray:
 
 def mismatch(sur: dict, ref: dict) -> float:
     """Search objective: mean squared log ratio plus the worst one (smooth enough for coordinate search,
-    while still pulling the worst condition in)."""
+    while still pulling the worst condition in: the goal is on the worst ratio)."""
     lr = np.abs(_log_ratios(sur, ref))
-    return float(np.mean(lr**2) + 0.5 * lr.max())
+    return float(np.mean(lr**2) + lr.max())
 
 
 def calibrate(backbone_heatmaps: np.ndarray, data: dict, rounds: int = 3, start: SurrogateParams | None = None,
-              progress=None) -> tuple[SurrogateParams, float]:
-    """Coordinate search of :data:`SEARCH` minimising :func:`mismatch` for one stage's frames."""
+              refine_evals: int = 0, progress=None) -> tuple[SurrogateParams, float]:
+    """Coordinate search of :data:`SEARCH` minimising :func:`mismatch` for one stage's frames, then (when
+    ``refine_evals`` > 0) :func:`refine` from its optimum."""
     ref = condition_stats(backbone_heatmaps, data)
     # start from a single gently widening Gaussian (no diffuse mode): closest in shape to the backbone
     best = start or SurrogateParams(diffuse_weight=0.0, sigma_gain=0.35, jitter_gain=1.0, vp_jitter_gain=1.0)
@@ -98,7 +103,38 @@ def calibrate(backbone_heatmaps: np.ndarray, data: dict, rounds: int = 3, start:
                     best, best_score, improved = cand, score, True
         if not improved:
             break
+    if refine_evals:
+        best, best_score = refine(ref, data, best, best_score, refine_evals, progress)
     return best, best_score
+
+
+def refine(ref: dict, data: dict, start: SurrogateParams, start_score: float, max_evals: int,
+           progress=None) -> tuple[SurrogateParams, float]:
+    """Bounded Powell search over every :data:`SEARCH` parameter, within the grid's range, from ``start``.
+
+    The grid search alone stalls where two parameters must move together (e.g. a stage-wide evidence
+    scale against the gap's extra jitter); a derivative-free line search per direction gets past that.
+    """
+    names = list(SEARCH)
+    bounds = [(min(SEARCH[n]), max(SEARCH[n])) for n in names]
+    seen: dict = {}
+
+    def objective(x: np.ndarray) -> float:
+        cand = dataclasses.replace(start, **{n: float(v) for n, v in zip(names, x)})
+        score = mismatch(condition_stats(surrogate_heatmaps(data, cand), data), ref)
+        if progress is not None:
+            progress()
+        if score < seen.get("score", start_score):
+            seen.update(score=score, params=cand)
+        return score
+
+    x0 = np.array([getattr(start, n) for n in names], float)
+    minimize(objective, x0, method="Powell", bounds=bounds, options={"maxfev": max_evals, "xtol": 1e-2, "ftol": 1e-4})
+    # rounded to 3 decimals for the committed yaml; re-scored so the reported score is the shipped one's
+    best = dataclasses.replace(seen.get("params", start),
+                               **{n: round(float(getattr(seen.get("params", start), n)), 3) for n in names})
+    score = mismatch(condition_stats(surrogate_heatmaps(data, best), data), ref)
+    return (best, score) if score <= start_score else (start, start_score)
 
 
 def comparison_rows(backbone: dict, surrogate: dict, stage: str) -> list[dict]:

@@ -19,19 +19,26 @@ __all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp"]
 
 
 class FastMish(nn.Module):
-    """Mish, ``x · tanh(softplus(x))``, written with two vectorised ops.
+    """Mish, ``x · tanh(softplus(x))``, written as ``x · n / (n + 2)`` with ``n = eˣ (eˣ + 2)``.
 
-    Same function as ``nn.Mish`` (max abs difference ~2e-7 in fp32), but ``aten::mish`` and
-    its backward are slow on this CPU build (profiled: a third of an update); composing
-    ``softplus`` and ``tanh`` is ~1.6× faster forward+backward.
+    The same function as ``nn.Mish`` (``tanh(log(1 + eˣ)) = ((1 + eˣ)² − 1) / ((1 + eˣ)² + 1)``; max abs
+    difference ~1e-6 in fp32), but ``aten::mish`` and ``aten::softplus`` are slow on this CPU build
+    (profiled: softplus ~8× the cost of exp on a [272, 256] block, and Mish a third of an update) while
+    ``exp`` is vectorised. ``x`` is clamped at 20 inside the exponential (``n / (n + 2)`` is 1 in fp32
+    there), so nothing overflows. Without autograd the intermediate buffers are reused in place.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if x.dtype == torch.float32:
-            return x * torch.tanh(nn.functional.softplus(x))
         # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
-        xf = x.float()
-        return (xf * torch.tanh(nn.functional.softplus(xf))).to(x.dtype)
+        xf = x if x.dtype == torch.float32 else x.float()
+        e = torch.exp(xf.clamp(max=20.0))
+        if torch.is_grad_enabled() and xf.requires_grad:
+            n = e * (e + 2.0)
+            out = xf * n / (n + 2.0)
+        else:
+            n = e.add(2.0).mul_(e)
+            out = n.div_(n + 2.0).mul_(xf)
+        return out if out.dtype == x.dtype else out.to(x.dtype)
 
 
 def make_mlp(

@@ -71,3 +71,22 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="corrupt"):
         load_backbone(bad)
+
+
+def test_backbone_data_is_deterministic_per_seed(tmp_path):
+    """make_backbone_data: the same seed renders the same frames and labels, another seed other ones."""
+    from conftest import TASKS
+
+    from lecrop_torchrl.perception.dataset import DataConfig, load_split, render_dataset
+
+    def render(name, seed):
+        cfg = DataConfig(out=str(tmp_path / name), seed=seed, frames={"flowering": 6, "cylinders": 3},
+                         frames_per_field=3, tasks_dir=str(TASKS))
+        render_dataset(cfg)
+        return {split: load_split(cfg.out, split) for split in ("train", "heldout")}
+
+    a, b, c = render("a", 0), render("b", 0), render("c", 1)
+    for split in ("train", "heldout"):
+        for key in ("images", "keypoints", "visibility", "occlusion"):
+            assert np.array_equal(a[split][key], b[split][key]), (split, key)
+    assert not np.array_equal(a["heldout"]["keypoints"], c["heldout"]["keypoints"])

@@ -70,13 +70,14 @@ def evaluate(cfg: DictConfig) -> dict:
         jobs += jobs_for(e, root=str(ROOT), runs=int(cfg.runs[EXPERIMENTS[e][2]]), seed=int(cfg.seed),
                          overrides=overrides, methods=methods.get(e), perception=cfg.perception,
                          max_steps=int(cfg.max_steps_per_run))
+    commit = git_commit(short=True)  # the code that runs the jobs, read before a long run's later commits
     t0 = time.time()
     records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address,
                        cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume)))
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
     timed = [r["compute_s"] for r in records if "compute_s" in r]
-    meta = {"commit": git_commit(short=True), "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
+    meta = {"commit": commit, "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
             "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg),
             "compute_s": {"runs_timed": len(timed), "sum": round(sum(timed), 1)}}
     metrics = write_outputs(records, cfg.out_dir, meta=meta, gap=gap if "gap" in experiments else None)

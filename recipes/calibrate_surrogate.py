@@ -35,7 +35,7 @@ from lecrop_torchrl.perception.calibration import (  # noqa: E402
     condition_stats,
     surrogate_heatmaps,
 )
-from lecrop_torchrl.perception.dataset import load_split  # noqa: E402
+from lecrop_torchrl.perception.dataset import STAGE_SCENARIOS, load_split  # noqa: E402
 from lecrop_torchrl.perception.training import predict  # noqa: E402
 
 
@@ -57,6 +57,8 @@ def _plot(rows: list[dict], path: Path):
 
 @hydra.main(config_path="config", config_name="calibrate_surrogate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    if cfg.start not in ("calibrated", "default"):
+        raise SystemExit(f"start must be 'calibrated' or 'default', got {cfg.start!r}")
     torch.set_num_threads(cfg.threads)
     model = load_backbone(cfg.weights)
     out = Path(cfg.out)
@@ -75,8 +77,6 @@ def main(cfg: DictConfig) -> None:
         start = None
         if cfg.start == "calibrated" and stage in table.get("stages", {}):
             start = SurrogateParams(**table["stages"][stage])
-        elif cfg.start not in ("calibrated", "default"):
-            raise SystemExit(f"start must be 'calibrated' or 'default', got {cfg.start!r}")
         bar = tqdm(total=cfg.rounds * sum(len(v) for v in SEARCH.values()) + cfg.refine_evals,
                    desc=f"calibrating {stage}")
         params, score = calibrate(backbone, data, rounds=cfg.rounds, start=start, refine_evals=cfg.refine_evals,
@@ -94,8 +94,7 @@ def main(cfg: DictConfig) -> None:
     CALIBRATED.write_text("# written by recipes/calibrate_surrogate.py: surrogate parameters per stage\n"
                           + yaml.safe_dump(table, sort_keys=True))
     out.parent.mkdir(parents=True, exist_ok=True)
-    order = {"flowering": 0, "harvested": 1, "cylinders": 2}
-    rows.sort(key=lambda r: order.get(r["stage"], 3))
+    rows.sort(key=lambda r: list(STAGE_SCENARIOS).index(r["stage"]))
     (out.with_suffix(".json")).write_text(json.dumps({"rows": rows, "stages": report, "params": table}, indent=2))
     lines = ["| stage | condition | channel | frames | entropy backbone | entropy surrogate | kp err backbone | "
              "kp err surrogate | entropy ratio | kp err ratio |", "|" + "---|" * 10]

@@ -131,8 +131,8 @@ def refine(ref: dict, data: dict, start: SurrogateParams, start_score: float, ma
     x0 = np.array([getattr(start, n) for n in names], float)
     minimize(objective, x0, method="Powell", bounds=bounds, options={"maxfev": max_evals, "xtol": 1e-2, "ftol": 1e-4})
     # rounded to 3 decimals for the committed yaml; re-scored so the reported score is the shipped one's
-    best = dataclasses.replace(seen.get("params", start),
-                               **{n: round(float(getattr(seen.get("params", start), n)), 3) for n in names})
+    found = seen.get("params", start)
+    best = dataclasses.replace(found, **{n: round(float(getattr(found, n)), 3) for n in names})
     score = mismatch(condition_stats(surrogate_heatmaps(data, best), data), ref)
     return (best, score) if score <= start_score else (start, start_score)
 

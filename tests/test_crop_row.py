@@ -39,6 +39,16 @@ def test_pixels_and_lidar_keys():
     assert (td["lidar"] < 10).any()  # plants and ground are hit
 
 
+def test_cached_front_camera_renders_what_physics_render_does():
+    env = make_env(TASKS / "field_flowering.yaml", pixels=True, perception="none")
+    td = env.reset()
+    physics = env.base_env.physics
+    for _ in range(3):  # the robot and the streamed plants move between frames
+        td = env.step(td.set("action", STRAIGHT))["next"]
+        fresh = physics.render(224, 320, camera_id="front")
+        assert np.array_equal(td["pixels"].numpy(), fresh)
+
+
 def test_straight_at_lane_centre_does_not_collide():
     env = _clean_cylinders()
     td = env.reset()

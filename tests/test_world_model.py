@@ -98,8 +98,9 @@ def test_component_shapes_and_q_ensemble_vmap():
     assert out["action"].shape == (7, 2) and out["action"].abs().max() <= 1
 
 
-def test_two_sample_reduce_matches_full_ensemble_pair():
-    """Our two-member reduce equals decoding the same two members from the full ensemble."""
+@pytest.mark.parametrize("grad", [True, False], ids=["vmap-with-grad", "inference-loop"])
+def test_two_sample_reduce_matches_full_ensemble_pair(grad):
+    """Our two-member reduce equals decoding the same two members from the full ensemble, on both paths."""
     agent = tiny_agent()
     q = agent.q_ensemble
     q.eval()
@@ -108,7 +109,8 @@ def test_two_sample_reduce_matches_full_ensemble_pair():
             v.add_(torch.randn_like(v) * 0.2)
     z, a = torch.rand(9, 32), torch.rand(9, 2)
     torch.manual_seed(3)
-    ours = q.reduce_values(z, a, reduction="min")
+    with torch.set_grad_enabled(grad):
+        ours = q.reduce_values(z, a, reduction="min")
     torch.manual_seed(3)
     idx = torch.randperm(q.num_q)[:2]
     full = q(TensorDict({"latent": z, "action": a}, [9]))["q_logits"]  # [9, num_q, bins]

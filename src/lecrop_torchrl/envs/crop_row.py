@@ -90,6 +90,19 @@ class Physics(dm_mujoco.Physics):
     direction: float = 1.0  # +1 drives along +x, -1 along -x
     row_length: float = 1.0
 
+    def render_front(self, height: int, width: int) -> np.ndarray:
+        """The front camera's RGB image [height, width, 3] (uint8).
+
+        The same pixels as ``self.render(height, width, camera_id="front")``, but the ``dm_control``
+        ``Camera`` (and its ``MjvScene``, ~10 ms to allocate for this model) is built once per size and
+        model and re-used, where ``Physics.render`` builds a new one on every call.
+        """
+        key = (id(self.model.ptr), id(self.data.ptr), height, width)
+        if getattr(self, "_front_camera_key", None) != key:
+            self._front_camera = dm_mujoco.Camera(self, height, width, camera_id="front")
+            self._front_camera_key = key
+        return self._front_camera.render()
+
     def set_lane(self, lane_y: float, direction: float, row_length: float):
         self.lane_y, self.direction, self.row_length = float(lane_y), float(direction), float(row_length)
 

@@ -8,6 +8,7 @@ stay bounded whatever the row length (moving pre-built geoms is ~10x cheaper tha
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -143,14 +144,29 @@ def terrain_extent(s: Scenario) -> tuple[float, float, float, float]:
 
 
 def terrain_heights(s: Scenario) -> np.ndarray:
-    """A height map [ny, nx] for the scenario's terrain (fixed per scenario seed), zeros when flat."""
-    x0, x1, y0, y1 = terrain_extent(s)
+    """A height map [ny, nx] for the scenario's terrain (fixed per scenario seed), zeros when flat.
+
+    Computed once per terrain (~0.4 s for a field, which builds it three times per env) and cached; the
+    array returned is read-only.
+    """
+    return _terrain_heights(terrain_extent(s), float(s.terrain["roughness"]), float(s.terrain["bump_height"]),
+                            int(s.seed))
+
+
+@functools.lru_cache(maxsize=8)
+def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
+    h = _draw_terrain(extent, rough, bump, seed)
+    h.flags.writeable = False
+    return h
+
+
+def _draw_terrain(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
+    x0, x1, y0, y1 = extent
     nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
     ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
-    rough, bump = s.terrain["roughness"], s.terrain["bump_height"]
     if rough == 0 and bump == 0:
         return np.zeros((ny, nx))
-    rng = np.random.default_rng(s.seed + 7919)
+    rng = np.random.default_rng(seed + 7919)
     h = np.zeros((ny, nx))
     if rough > 0:
         # Smooth noise: white noise blurred with a separable box filter (~0.5 m correlation length).

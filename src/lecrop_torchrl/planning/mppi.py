@@ -108,6 +108,19 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         self._pi = agent.policy_prior.module
         self._term = agent.termination.module if agent.termination is not None else None
 
+    @contextlib.contextmanager
+    def _inference_components(self):
+        """Eval mode for the networks while planning, as the stock planner does; free when they already are.
+
+        The stock context walks every submodule and calls ``train()`` on each twice per plan (~2 ms per
+        step for this agent, profiled): needless where nothing is training (evaluation, navigation).
+        """
+        if any(m.training for m in (self.world_model, self.policy_prior, self.q_ensemble)):
+            with super()._inference_components():
+                yield
+        else:
+            yield
+
     # ------------------------------------------------------------ network calls
     def _autocast(self):
         if self.bf16:

@@ -12,7 +12,9 @@ from __future__ import annotations
 from typing import Literal
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDictBase
+from torch import nn
 from torchrl.modules import TdMpc2QEnsemble
 
 from .math import two_hot_decode
@@ -35,7 +37,11 @@ class TwoSampleQEnsemble(TdMpc2QEnsemble):
         params, module = self._source(source)
         idx = torch.randperm(self.num_q, device=latent.device)[:2]
         inputs = torch.cat((latent, action.to(latent.dtype)), dim=-1)
-        logits = torch.vmap(self._call, in_dims=(0, None, None), randomness="different")(params[idx], module, inputs)
+        if torch.is_grad_enabled() or module.training:
+            logits = torch.vmap(self._call, in_dims=(0, None, None), randomness="different")(
+                params[idx], module, inputs)
+        else:
+            logits = _members_forward(params, module, inputs, idx.tolist())
         values = two_hot_decode(logits.float(), self.vmin, self.vmax, self.num_bins)
         return values.min(dim=0).values if reduction == "min" else values.mean(dim=0)
 
@@ -52,3 +58,34 @@ class TwoSampleQEnsemble(TdMpc2QEnsemble):
         latent, action = self._inputs(tensordict)
         tensordict.set(self.q_value_key, self.reduce_values(latent, action, reduction=reduction, source=source))
         return tensordict
+
+
+
+def _members_forward(params: TensorDictBase, module: nn.Sequential, inputs: torch.Tensor,
+                     members: list[int]) -> torch.Tensor:
+    """``module`` evaluated with the parameters of each ensemble member in ``members``: [len(members), ..., out].
+
+    What ``torch.vmap(functional_call)`` over ``params[members]`` computes, written by hand for inference:
+    at the planner's sizes (272 rows, 256 wide) vmap's overhead (gathering the members' parameters,
+    swapping them into the module, broadcasting the biases of its batched matmuls) cost about as much as
+    the matmuls themselves on this CPU (profiled). Here each member is a few plain ``F.linear`` /
+    ``F.layer_norm`` calls on views of its parameters. Handles the layers TD-MPC2 Q-networks are made of
+    (Linear, LayerNorm, Dropout in eval mode, element-wise activations).
+    """
+    out = []
+    for m in members:
+        x = inputs
+        for name, layer in module.named_children():
+            if isinstance(layer, nn.Linear):
+                x = F.linear(x, params[name, "weight"][m], params[name, "bias"][m])
+            elif isinstance(layer, nn.LayerNorm):
+                x = F.layer_norm(x, layer.normalized_shape, params[name, "weight"][m], params[name, "bias"][m],
+                                 layer.eps)
+            elif isinstance(layer, nn.Dropout):
+                continue  # inference: identity
+            elif not any(True for _ in layer.parameters(recurse=False)):
+                x = layer(x)
+            else:
+                raise TypeError(f"Q forward: unsupported layer {layer!r}")
+        out.append(x)
+    return torch.stack(out)

@@ -23,7 +23,7 @@ import hydra  # noqa: E402
 import torch  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-SECTIONS = ("env", "agent", "backbone")
+SECTIONS = ("env", "agent", "backbone", "eval")
 
 
 def _machine() -> dict:

@@ -2,6 +2,7 @@
 
     python recipes/evaluate.py experiment=all out_dir=outputs/eval
     python recipes/evaluate.py experiment=gap runs.gap=5 backend=ray workers=2
+    python recipes/evaluate.py experiment=gap agent_checkpoint=outputs/train_agent/<run>/best.pt out_dir=outputs/eval_run
 
 Writes ``<out_dir>/report.md``, ``metrics.json``, CSV tables and PNG figures (see
 ``lecrop_torchrl.evaluation.report``). ``failures`` runs the field and gap experiments and classifies
@@ -33,19 +34,21 @@ ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
 
 
-def weights_fingerprint() -> str:
-    """sha256 over the shipped weights (``checkpoints/**/*.pt``): cached runs are only valid for these."""
+def weights_fingerprint(agent: str | None = None) -> str:
+    """sha256 over the shipped weights (``checkpoints/**/*.pt``) and ``agent`` if given: cached runs are
+    only valid for these."""
     h = hashlib.sha256()
-    for path in sorted((ROOT / "checkpoints").rglob("*.pt")):
-        h.update(str(path.relative_to(ROOT)).encode())
+    paths = sorted((ROOT / "checkpoints").rglob("*.pt")) + ([Path(agent).resolve()] if agent else [])
+    for path in paths:
+        h.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
-def run_cache(cache: Path, *, resume: bool) -> Path:
+def run_cache(cache: Path, *, resume: bool, agent: str | None = None) -> Path:
     """``cache`` holding each finished run; emptied unless ``resume`` and written for the same weights."""
     stamp = cache / "weights.sha256"
-    fingerprint = weights_fingerprint()
+    fingerprint = weights_fingerprint(agent)
     old = stamp.read_text().strip() if stamp.exists() else None
     stale = list(cache.glob("*.json")) if (not resume or old != fingerprint) else []
     if stale:
@@ -65,15 +68,18 @@ def evaluate(cfg: DictConfig) -> dict:
             raise SystemExit(f"evaluate: experiment={cfg.experiment!r}: expected field, harvested, gap, failures or all")
     overrides = OmegaConf.to_container(cfg.overrides)
     methods = OmegaConf.to_container(cfg.methods)
+    agent = cfg.get("agent_checkpoint")
+    if agent is not None and not Path(agent).is_file():
+        raise SystemExit(f"evaluate: agent_checkpoint={agent}: no such checkpoint file")
     jobs = []
     for e in experiments:
         jobs += jobs_for(e, root=str(ROOT), runs=int(cfg.runs[EXPERIMENTS[e][2]]), seed=int(cfg.seed),
                          overrides=overrides, methods=methods.get(e), perception=cfg.perception,
-                         max_steps=int(cfg.max_steps_per_run))
+                         max_steps=int(cfg.max_steps_per_run), agent=agent)
     commit = git_commit(short=True)  # the code that runs the jobs, read before a long run's later commits
     t0 = time.time()
     records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address,
-                       cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume)))
+                       cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume), agent=agent))
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
     timed = [r["compute_s"] for r in records if "compute_s" in r]

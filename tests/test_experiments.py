@@ -26,6 +26,15 @@ def test_jobs_alternate_direction_and_cycle_lanes():
         jobs_for("nope", root=str(ROOT), runs=1, seed=0)
 
 
+def test_agent_option_reaches_only_the_lecropfollow_jobs_and_the_cache_key():
+    import lecrop_torchrl.evaluation.experiments as ex
+
+    jobs = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp", "lecropfollow_h1"], agent="x/best.pt")
+    assert [j.agent for j in jobs] == [None, "x/best.pt"]
+    assert "agent" not in ex._job_key(jobs[0])  # keys of runs cached before the option existed stay valid
+    assert ex._job_key(jobs[1])["agent"] == "x/best.pt"
+
+
 def _strip(records):
     return [{k: v for k, v in r.items() if k not in ("path", "compute_s")} for r in records]  # timing differs
 

@@ -59,6 +59,13 @@ def test_unknown_method_is_a_clear_error():
         make_policy("magic")
 
 
+def test_evaluate_rejects_a_missing_agent_checkpoint(tmp_path):
+    proc = _run(str(ROOT / "recipes" / "evaluate.py"), "experiment=gap", "agent_checkpoint=nowhere/best.pt",
+                f"out_dir={tmp_path / 'eval'}", cwd=tmp_path)
+    assert proc.returncode != 0 and "agent_checkpoint=nowhere/best.pt: no such checkpoint file" in proc.stderr + proc.stdout
+    assert not (tmp_path / "eval").exists()  # nothing started
+
+
 def test_view_scenario_writes_pngs(tmp_path):
     proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
                 "along=9", f"out={tmp_path}", cwd=tmp_path)

@@ -1,5 +1,5 @@
 # recipes/bench.py: speed figures measured side by side in one run (median of repeats).
-section: env        # env | agent | backbone | all
+section: env        # env | agent | backbone | eval | all
 out: null           # also write the figures as JSON here
 threads: 1          # torch.set_num_threads for the run
 steps: 400

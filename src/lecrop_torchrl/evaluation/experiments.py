@@ -47,12 +47,16 @@ class Job:
     overrides: tuple[tuple[str, Any], ...] = ()
     perception: str | None = None
     max_steps: int = 20000
+    agent: str | None = None  # agent checkpoint for the lecropfollow* methods (None: the shipped one)
 
 
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
              methods: Iterable[str] | None = None, perception: str | None = None,
-             max_steps: int = 20000) -> list[Job]:
-    """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes."""
+             max_steps: int = 20000, agent: str | None = None) -> list[Job]:
+    """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
+
+    ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one.
+    """
     from lecrop_torchrl.envs import load_scenario
 
     if experiment not in EXPERIMENTS:
@@ -65,11 +69,12 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     for method in methods or default_methods:
         for i in range(runs):
             out.append(Job(experiment, method, path, i, seed + i, scenario.lanes[i % len(scenario.lanes)],
-                           -1 if i % 2 else 1, ov, perception, int(max_steps)))
+                           -1 if i % 2 else 1, ov, perception, int(max_steps),
+                           agent if method.startswith("lecropfollow") else None))
     return out
 
 
-_POLICIES: dict[str, tuple[Any, Any]] = {}
+_POLICIES: dict[tuple[str, str | None], tuple[Any, Any]] = {}
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -87,9 +92,10 @@ def run_job(job: Job) -> dict[str, Any]:
     torch.set_num_threads(1)
     torch.manual_seed(job.seed)
     np.random.seed(job.seed % 2**32)
-    if job.method not in _POLICIES:
-        _POLICIES[job.method] = make_policy(job.method)
-    policy, spec = _POLICIES[job.method]
+    key = (job.method, job.agent)
+    if key not in _POLICIES:
+        _POLICIES[key] = make_policy(job.method, **({"checkpoint": job.agent} if job.agent else {}))
+    policy, spec = _POLICIES[key]
     if hasattr(policy, "reset"):
         policy.reset()
     scenario = load_scenario(job.scenario, **dict(job.overrides))
@@ -117,7 +123,10 @@ def _job_file(cache_dir: Path, job: Job) -> Path:
 
 
 def _job_key(job: Job) -> dict[str, Any]:
-    return json.loads(json.dumps(dataclasses.asdict(job)))  # tuples -> lists, as read back from JSON
+    key = dataclasses.asdict(job)
+    if key["agent"] is None:
+        del key["agent"]  # the shipped agent: the key runs cached before the field existed were stored under
+    return json.loads(json.dumps(key))  # tuples -> lists, as read back from JSON
 
 
 def _cached(cache_dir: Path | None, job: Job) -> dict[str, Any] | None:

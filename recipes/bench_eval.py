@@ -1,0 +1,119 @@
+"""``bench.py section=eval``: where an evaluation step's time goes, as ``evaluate.py``'s workers run it.
+
+One thread for torch and for Mesa (``LP_NUM_THREADS=1``), the field scenario, the shipped weights. Figures,
+each the median over ``repeats`` timed blocks, old and new side by side where a change replaced a slower path:
+
+* ``render``: the front camera through ``Physics.render`` (a new ``Camera`` and ``MjvScene`` per frame)
+  against ``Physics.render_front`` (built once); the pixels are the same (``tests/test_crop_row.py``);
+* ``backbone``: RowFollowNet on one 224x320 frame;
+* ``plan``: the LeCropFollow policy's call (plan + predicted reward/value) in each ablation mode;
+* ``q_two_members``: the planner's two-member value through ``torch.vmap`` against the inference loop
+  that replaced it;
+* ``step``: whole field-protocol steps per method (env, perception, policy), what the experiment pays.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("LP_NUM_THREADS", "1")
+
+import torch  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _median_ms(fn: Callable[[], object], calls: int, repeats: int) -> float:
+    """Median over ``repeats`` blocks of the mean ms per call of ``fn`` (after one warm-up block)."""
+    blocks = []
+    for r in range(repeats + 1):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        if r:
+            blocks.append(1000 * (time.perf_counter() - t0) / calls)
+    return round(statistics.median(blocks), 2)
+
+
+def _steps_ms(method: str, steps: int, repeats: int) -> float:
+    """ms per field-protocol step of ``method`` on the flowering field (``repeats`` runs of ``steps``)."""
+    import dataclasses
+
+    from lecrop_torchrl.evaluation.experiments import jobs_for, run_job
+
+    job = jobs_for("field", root=str(ROOT), runs=1, seed=0, methods=[method], max_steps=steps)[0]
+    run_job(dataclasses.replace(job, max_steps=10))  # loads the policy once, as a worker does
+    per_step = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        record = run_job(job)
+        per_step.append(1000 * (time.perf_counter() - t0) / record["steps"])
+    return round(statistics.median(per_step), 1)
+
+
+def run(options: dict) -> dict:
+    from tensordict import TensorDict
+
+    from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.perception.backbone import BackboneHeatmap
+    from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
+    from lecrop_torchrl.world_model.ensemble import _members_forward
+
+    repeats = int(options.get("repeats", 3))
+    steps = int(options.get("steps", 400))
+    torch.set_num_threads(1)  # as evaluate.py's workers
+    calls = max(steps // 20, 5)
+    scenario = load_scenario(ROOT / "tasks/field_flowering.yaml")
+    env = make_env(scenario, perception="none", pixels=True, max_steps=None)
+    td = env.reset()
+    physics = env.base_env.physics
+    out: dict = {"scenario": scenario.name, "threads": 1, "repeats": repeats, "calls": calls}
+    out["render"] = {
+        "physics_render": _median_ms(lambda: physics.render(224, 320, camera_id="front"), calls, repeats),
+        "render_front": _median_ms(lambda: physics.render_front(224, 320), calls, repeats),
+    }
+    pixels = td["pixels"]
+    backbone = BackboneHeatmap.from_checkpoint(ROOT / "checkpoints/rowfollownet")
+    with torch.no_grad():
+        out["backbone"] = {"b1": _median_ms(lambda: backbone.heatmap(pixels[None]), calls, repeats)}
+        heat = backbone.heatmap(pixels[None]).reshape(1, -1)
+    env.close()
+
+    out["plan"] = {}
+    for mode in ("full", "h1", "prior"):
+        policy = LeCropFollowPolicy(mode=mode)
+        obs = torch.zeros(1, policy.agent.world_model.encoder.module[0].in_features)
+        obs[:, : heat.shape[-1]] = heat  # the flat heatmap; the previous action (the rest) at rest
+        plan_td = TensorDict({"observation": obs, "is_init": torch.ones(1, 1, dtype=torch.bool)}, [1])
+        out["plan"][mode] = _median_ms(lambda p=policy, t=plan_td: p(t.clone()), calls, repeats)
+
+    q = policy.agent.q_ensemble
+    params, module = q._source("detached")
+    shape = [1, policy.agent.cfg.num_samples, module[0].in_features]  # the planner's [E, N, latent + action]
+    inputs = torch.randn(shape)
+    members = [1, 3]
+    with torch.no_grad():
+        vmapped = torch.vmap(q._call, in_dims=(0, None, None), randomness="different")
+        out["q_two_members"] = {
+            "vmap": _median_ms(lambda: vmapped(params[torch.tensor(members)], module, inputs), calls * 4, repeats),
+            "loop": _median_ms(lambda: _members_forward(params, module, inputs, members), calls * 4, repeats),
+            "input": shape,
+        }
+    out["step"] = {m: _steps_ms(m, steps, repeats) for m in ("lecropfollow", "cfpp", "crow")}
+    return out
+
+
+def table(results: dict) -> str:
+    r, q = results["render"], results["q_two_members"]
+    lines = [f"evaluation step costs on {results['scenario']}, 1 thread (median of {results['repeats']}), ms",
+             f"  render  Physics.render {r['physics_render']:>7.1f}   render_front {r['render_front']:>7.1f}"
+             f"   x{r['physics_render'] / r['render_front']:.2f}",
+             f"  backbone b1 {results['backbone']['b1']:>7.1f}",
+             "  plan    " + "   ".join(f"{k} {v:.1f}" for k, v in results["plan"].items()),
+             f"  Q two members {q['input']}: vmap {q['vmap']:.2f}   loop {q['loop']:.2f}   x{q['vmap'] / q['loop']:.2f}",
+             "  step    " + "   ".join(f"{k} {v:.1f}" for k, v in results["step"].items())]
+    return "\n".join(lines)

@@ -1,7 +1,7 @@
 """``bench.py section=eval``: where an evaluation step's time goes, as ``evaluate.py``'s workers run it.
 
 One thread for torch and for Mesa (``LP_NUM_THREADS=1``), the field scenario, the shipped weights. Figures,
-each the median over ``repeats`` timed blocks, old and new side by side where a change replaced a slower path:
+medians; old and new side by side (called in turn) where a change replaced a slower path:
 
 * ``render``: the front camera through ``Physics.render`` (a new ``Camera`` and ``MjvScene`` per frame)
   against ``Physics.render_front`` (built once); the pixels are the same (``tests/test_crop_row.py``);
@@ -39,6 +39,23 @@ def _median_ms(fn: Callable[[], object], calls: int, repeats: int) -> float:
     return round(statistics.median(blocks), 2)
 
 
+def _alternating_ms(fns: dict[str, Callable[[], object]], calls: int) -> dict[str, float]:
+    """Median ms per call of each of ``fns``, called in turn (A, B, A, B, ...) after one warm-up round.
+
+    Alternating matters for the render: in a tight loop of ``Physics.render`` the allocator hands the
+    freed ``MjvScene`` straight back and the per-frame allocation looks free; between the other work of a
+    step (as in an evaluation) it costs ~10-20 ms.
+    """
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for i in range(calls + 1):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            if i:
+                times[name].append(1000 * (time.perf_counter() - t0))
+    return {k: round(statistics.median(v), 2) for k, v in times.items()}
+
+
 def _steps_ms(method: str, steps: int, repeats: int) -> float:
     """ms per field-protocol step of ``method`` on the flowering field (``repeats`` runs of ``steps``)."""
     import dataclasses
@@ -72,10 +89,8 @@ def run(options: dict) -> dict:
     td = env.reset()
     physics = env.base_env.physics
     out: dict = {"scenario": scenario.name, "threads": 1, "repeats": repeats, "calls": calls}
-    out["render"] = {
-        "physics_render": _median_ms(lambda: physics.render(224, 320, camera_id="front"), calls, repeats),
-        "render_front": _median_ms(lambda: physics.render_front(224, 320), calls, repeats),
-    }
+    out["render"] = _alternating_ms({"physics_render": lambda: physics.render(224, 320, camera_id="front"),
+                                     "render_front": lambda: physics.render_front(224, 320)}, calls * repeats)
     pixels = td["pixels"]
     backbone = BackboneHeatmap.from_checkpoint(ROOT / "checkpoints/rowfollownet")
     with torch.no_grad():
@@ -99,8 +114,8 @@ def run(options: dict) -> dict:
     with torch.no_grad():
         vmapped = torch.vmap(q._call, in_dims=(0, None, None), randomness="different")
         out["q_two_members"] = {
-            "vmap": _median_ms(lambda: vmapped(params[torch.tensor(members)], module, inputs), calls * 4, repeats),
-            "loop": _median_ms(lambda: _members_forward(params, module, inputs, members), calls * 4, repeats),
+            **_alternating_ms({"vmap": lambda: vmapped(params[torch.tensor(members)], module, inputs),
+                               "loop": lambda: _members_forward(params, module, inputs, members)}, calls * 4),
             "input": shape,
         }
     out["step"] = {m: _steps_ms(m, steps, repeats) for m in ("lecropfollow", "cfpp", "crow")}

@@ -124,7 +124,7 @@ def run(options: dict) -> dict:
 
 def table(results: dict) -> str:
     r, q = results["render"], results["q_two_members"]
-    lines = [f"evaluation step costs on {results['scenario']}, 1 thread (median of {results['repeats']}), ms",
+    lines = [f"evaluation step costs on {results['scenario']}, 1 thread, medians, ms",
              f"  render  Physics.render {r['physics_render']:>7.1f}   render_front {r['render_front']:>7.1f}"
              f"   x{r['physics_render'] / r['render_front']:.2f}",
              f"  backbone b1 {results['backbone']['b1']:>7.1f}",

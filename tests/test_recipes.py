@@ -88,6 +88,16 @@ def test_bench_env_writes_json(tmp_path):
     assert "machine" in figures
 
 
+@pytest.mark.slow
+def test_bench_eval_writes_each_cost(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = _run(str(ROOT / "recipes" / "bench.py"), "section=eval", "steps=20", "repeats=1", f"out={out}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    fig = json.loads(out.read_text())["eval"]
+    assert set(fig["plan"]) == {"full", "h1", "prior"} and set(fig["step"]) == {"lecropfollow", "cfpp", "crow"}
+    assert all(v > 0 for v in (*fig["render"].values(), fig["q_two_members"]["loop"], *fig["step"].values()))
+
+
 def test_diagnose_agent_prints_value_against_return_and_the_probe():
     proc = _run(str(ROOT / "recipes" / "diagnose_agent.py"), "episodes=1", "max_steps=15", "probe_episodes=1",
                 cwd=ROOT)

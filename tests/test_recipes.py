@@ -103,3 +103,10 @@ def test_diagnose_agent_prints_value_against_return_and_the_probe():
                 cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "corr(Q, return)" in proc.stdout and "heading-error probe on" in proc.stdout
+
+
+def test_probe_termination_scores_the_agent_head_and_a_fresh_one():
+    proc = _run(str(ROOT / "recipes" / "probe_termination.py"), "transitions=300", "updates=20", cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "collisions; held out:" in proc.stdout
+    assert "agent_head  recall" in proc.stdout and "fresh_head  recall" in proc.stdout

@@ -1,0 +1,20 @@
+# recipes/probe_termination.py: can a termination head read collisions from an agent's latent?
+checkpoint: null            # null: the shipped agent (checkpoints/lecropfollow/agent.pt)
+scenario: tasks/train_cylinders.yaml
+transitions: 3000           # failure-rich transitions to collect (analytic heatmaps)
+max_heading_deg: 20.0       # episodes start at a random heading in +-this, offset in +-0.15 m
+updates: 1500               # updates of the fresh head on the frozen latents
+pos_weight: 30.0
+seed: 0
+threads: 2
+
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,105 @@
+"""Can the termination head read a collision from the agent's latent? Its recall beside a freshly fitted head's.
+
+    python recipes/probe_termination.py checkpoint=outputs/train_agent/<run>/checkpoint.pt
+
+Collects failure-rich episodes in the cylinder world on analytic heatmaps (random start heading and offset,
+a random steering bias with noise: most episodes end in a collision within ~70 steps), computes the agent's
+predicted next latents ``d(h(o), a)``, and prints, on a held-out third of the episodes, the recall and false
+positives of (1) the agent's own termination head and (2) a fresh head of the same shape fitted on the other
+two thirds with the same weighted BCE while the encoder and dynamics stay frozen. A fresh head that finds the
+collisions where the agent's does not means the latent carries them and the agent's head lacked examples.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+from torchrl.envs.utils import step_mdp  # noqa: E402
+
+from lecrop_torchrl.envs import make_env  # noqa: E402
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT  # noqa: E402
+from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint  # noqa: E402
+from lecrop_torchrl.world_model.networks import make_mlp  # noqa: E402
+
+
+def collect(env, n: int, max_heading_deg: float, rng: np.random.Generator):
+    """``n`` transitions of perturbed random driving: observations, actions, terminated flags, episode ids."""
+    obs, act, term, episode = [], [], [], []
+    ep = 0
+    while len(obs) < n:
+        td = env.reset(spawn_x=float(rng.uniform(2, 20)), spawn_offset=float(rng.uniform(-0.15, 0.15)),
+                       spawn_heading=float(np.radians(rng.uniform(-max_heading_deg, max_heading_deg))))
+        bias = rng.uniform(-0.6, 0.6)
+        for _ in range(200):
+            td["action"] = torch.tensor([rng.uniform(0.3, 1.0), np.clip(bias + rng.normal(0, 0.3), -1, 1)],
+                                        dtype=torch.float32)
+            obs.append(td["observation"].clone())
+            act.append(td["action"])
+            episode.append(ep)
+            td = env.step(td)
+            term.append(bool(td["next", "terminated"]))
+            if bool(td["next", "done"]):
+                break
+            td = step_mdp(td)
+        ep += 1
+    return torch.stack(obs), torch.stack(act), torch.tensor(term, dtype=torch.float32)[:, None], np.array(episode)
+
+
+def scores(logits: torch.Tensor, ended: torch.Tensor) -> dict[str, float]:
+    """Recall and false-positive rate at p > 0.5, and the median p on each class."""
+    p = torch.sigmoid(logits)
+    pred, pos = p > 0.5, ended > 0
+    return {"recall": float((pred & pos).sum() / pos.sum().clamp(min=1)),
+            "false_pos_rate": float((pred & ~pos).sum() / (~pos).sum().clamp(min=1)),
+            "p_pos_median": float(p[pos].median()) if pos.any() else float("nan"),
+            "p_neg_median": float(p[~pos].median())}
+
+
+def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
+    torch.set_num_threads(int(cfg.threads))
+    torch.manual_seed(int(cfg.seed))
+    agent = agent_from_checkpoint(cfg.checkpoint or DEFAULT_CHECKPOINT).eval()
+    if agent.termination is None:
+        raise SystemExit("probe_termination: this agent has no termination head (agent.episodic=false)")
+    env = make_env(cfg.scenario, perception="analytic", seed=int(cfg.seed), max_steps=None)
+    obs, act, ended, episode = collect(env, int(cfg.transitions), float(cfg.max_heading_deg),
+                                       np.random.default_rng(int(cfg.seed)))
+    env.close()
+    with torch.no_grad():
+        z_next = agent.world_model.dynamics.module(torch.cat([agent.world_model.encoder.module(obs), act], -1))
+        own = agent.termination.module(z_next)
+    test = torch.from_numpy(np.isin(episode, np.unique(episode)[::3]))
+    head = make_mlp(z_next.shape[-1], 1, [agent.cfg.mlp_dim] * (agent.cfg.mlp_depth - 1))
+    opt = torch.optim.Adam(head.parameters(), lr=agent.cfg.lr)
+    x, y = z_next[~test], ended[~test]
+    pos_weight = torch.tensor(float(cfg.pos_weight))
+    for _ in range(int(cfg.updates)):
+        idx = torch.randint(0, len(x), (min(agent.cfg.batch_size, len(x)),))
+        loss = F.binary_cross_entropy_with_logits(head(x[idx]), y[idx], pos_weight=pos_weight)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        out = {"agent_head": scores(own[test], ended[test]), "fresh_head": scores(head(z_next[test]), ended[test])}
+    print(f"{len(obs)} transitions, {len(np.unique(episode))} episodes, {int(ended.sum())} collisions; "
+          f"held out: {int(test.sum())} transitions, {int(ended[test].sum())} collisions")
+    for name, s in out.items():
+        print(f"  {name:<11} recall {s['recall']:.2f}  false positives {s['false_pos_rate']:.3f}  "
+              f"median p: collisions {s['p_pos_median']:.3f}, others {s['p_neg_median']:.4f}")
+    return out
+
+
+@hydra.main(config_path="config", config_name="probe_termination", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    probe(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -61,7 +61,8 @@ def _agent_cfg(name: str) -> AgentConfig:
     return AgentConfig.from_dict(yaml.safe_load((ROOT / f"recipes/config/agent/{name}.yaml").read_text()))
 
 
-def _timeit(fn, reps: int, warmup: int = 2) -> float:
+def median_ms(fn, reps: int, warmup: int = 2) -> float:
+    """Median ms per call of ``fn`` over ``reps`` calls, after ``warmup`` untimed ones."""
     for _ in range(warmup):
         fn()
     times = []
@@ -205,9 +206,9 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     for batch in (1, 16):
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
-            "ours_fp32": _timeit(lambda td=td: p32(td.clone()), reps),
-            "ours_bf16": _timeit(lambda td=td: p16(td.clone()), reps),
-            "stock": _timeit(lambda td=td: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
+            "ours_fp32": median_ms(lambda td=td: p32(td.clone()), reps),
+            "ours_bf16": median_ms(lambda td=td: p16(td.clone()), reps),
+            "stock": median_ms(lambda td=td: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
         }
         row["speedup_fp32_vs_stock"] = row["stock"] / row["ours_fp32"]
         row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
@@ -217,9 +218,9 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     learner = TdMpc2Learner(ours)
     learner16 = TdMpc2Learner(ours, bf16=True)
     row = {
-        "ours": _timeit(lambda: learner.update(batch), max(3, reps // 2), warmup=1),
-        "ours_bf16": _timeit(lambda: learner16.update(batch), max(3, reps // 2), warmup=1),
-        "stock": _timeit(stock_update_fn(cfg, wm, pi, q, batch), max(3, reps // 2), warmup=1),
+        "ours": median_ms(lambda: learner.update(batch), max(3, reps // 2), warmup=1),
+        "ours_bf16": median_ms(lambda: learner16.update(batch), max(3, reps // 2), warmup=1),
+        "stock": median_ms(stock_update_fn(cfg, wm, pi, q, batch), max(3, reps // 2), warmup=1),
     }
     row["speedup_vs_stock"] = row["stock"] / row["ours"]
     row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]

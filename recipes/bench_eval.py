@@ -23,20 +23,9 @@ from pathlib import Path
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
+from bench_agent import median_ms  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _median_ms(fn: Callable[[], object], calls: int, repeats: int) -> float:
-    """Median over ``repeats`` blocks of the mean ms per call of ``fn`` (after one warm-up block)."""
-    blocks = []
-    for r in range(repeats + 1):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        if r:
-            blocks.append(1000 * (time.perf_counter() - t0) / calls)
-    return round(statistics.median(blocks), 2)
 
 
 def _alternating_ms(fns: dict[str, Callable[[], object]], calls: int) -> dict[str, float]:
@@ -76,6 +65,7 @@ def run(options: dict) -> dict:
     from tensordict import TensorDict
 
     from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.envs.transforms import BACKBONE_DIR
     from lecrop_torchrl.perception.backbone import BackboneHeatmap
     from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
     from lecrop_torchrl.world_model.ensemble import _members_forward
@@ -92,9 +82,9 @@ def run(options: dict) -> dict:
     out["render"] = _alternating_ms({"physics_render": lambda: physics.render(224, 320, camera_id="front"),
                                      "render_front": lambda: physics.render_front(224, 320)}, calls * repeats)
     pixels = td["pixels"]
-    backbone = BackboneHeatmap.from_checkpoint(ROOT / "checkpoints/rowfollownet")
+    backbone = BackboneHeatmap.from_checkpoint(BACKBONE_DIR)
     with torch.no_grad():
-        out["backbone"] = {"b1": _median_ms(lambda: backbone.heatmap(pixels[None]), calls, repeats)}
+        out["backbone"] = {"b1": round(median_ms(lambda: backbone.heatmap(pixels[None]), calls * repeats), 2)}
         heat = backbone.heatmap(pixels[None]).reshape(1, -1)
     env.close()
 
@@ -104,7 +94,7 @@ def run(options: dict) -> dict:
         obs = torch.zeros(1, policy.agent.world_model.encoder.module[0].in_features)
         obs[:, : heat.shape[-1]] = heat  # the flat heatmap; the previous action (the rest) at rest
         plan_td = TensorDict({"observation": obs, "is_init": torch.ones(1, 1, dtype=torch.bool)}, [1])
-        out["plan"][mode] = _median_ms(lambda p=policy, t=plan_td: p(t.clone()), calls, repeats)
+        out["plan"][mode] = round(median_ms(lambda p=policy, t=plan_td: p(t.clone()), calls * repeats), 2)
 
     q = policy.agent.q_ensemble
     params, module = q._source("detached")

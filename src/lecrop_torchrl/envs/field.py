@@ -155,19 +155,11 @@ def terrain_heights(s: Scenario) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
-    h = _draw_terrain(extent, rough, bump, seed)
-    h.flags.writeable = False
-    return h
-
-
-def _draw_terrain(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
     x0, x1, y0, y1 = extent
     nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
     ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
-    if rough == 0 and bump == 0:
-        return np.zeros((ny, nx))
+    h = np.zeros((ny, nx))  # flat: stays zeros
     rng = np.random.default_rng(seed + 7919)
-    h = np.zeros((ny, nx))
     if rough > 0:
         # Smooth noise: white noise blurred with a separable box filter (~0.5 m correlation length).
         noise = rng.normal(0, 1, (ny, nx))
@@ -182,4 +174,6 @@ def _draw_terrain(extent: tuple[float, float, float, float], rough: float, bump:
                                   rng.uniform(0.3, 1.0, n_bumps) * bump, rng.uniform(0.1, 0.3, n_bumps),
                                   strict=True):
             h += amp * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * w**2))
-    return h - h.min()
+    h = h - h.min()
+    h.flags.writeable = False  # shared by every caller of the cache
+    return h

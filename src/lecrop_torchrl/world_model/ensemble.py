@@ -60,7 +60,6 @@ class TwoSampleQEnsemble(TdMpc2QEnsemble):
         return tensordict
 
 
-
 def _members_forward(params: TensorDictBase, module: nn.Sequential, inputs: torch.Tensor,
                      members: list[int]) -> torch.Tensor:
     """``module`` evaluated with the parameters of each ensemble member in ``members``: [len(members), ..., out].
@@ -83,7 +82,7 @@ def _members_forward(params: TensorDictBase, module: nn.Sequential, inputs: torc
                                  layer.eps)
             elif isinstance(layer, nn.Dropout):
                 continue  # inference: identity
-            elif not any(True for _ in layer.parameters(recurse=False)):
+            elif next(layer.parameters(recurse=False), None) is None:
                 x = layer(x)
             else:
                 raise TypeError(f"Q forward: unsupported layer {layer!r}")

@@ -7,7 +7,7 @@ Examples::
     python recipes/train_agent.py resume=outputs/train_agent/<run>/checkpoint.pt
 
 Loop per agent step: collect one transition with the planner (``torchrl.collectors.Collector``,
-random actions for the first ``agent.seed_steps``) → hold it in the episode writer (whole
+random actions for the first ``agent.seed_steps``: uniform, or drifting with ``seed_drift > 0``) → hold it in the episode writer (whole
 episodes go to the replay buffer) → every ``checkpoint_every`` env steps write
 ``checkpoint.pt`` atomically → updates (``agent.seed_steps`` pre-training updates once,
 then ``utd`` per step) → periodic evaluation on ``eval_episodes`` envs planned in one batch.
@@ -36,7 +36,7 @@ import torch
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (crop_row with perception=backbone)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from agent_utils import EpisodeWriter, env_factory, evaluate, make_buffer, make_eval_env  # noqa: E402
+from agent_utils import DriftingSeedEnv, EpisodeWriter, env_factory, evaluate, make_buffer, make_eval_env  # noqa: E402
 from torchrl.collectors import Collector  # noqa: E402
 from torchrl.envs import EnvBase, TransformedEnv  # noqa: E402
 
@@ -117,7 +117,13 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     learner = TdMpc2Learner(agent, bf16=fast)
     planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=fast)
     eval_planner = BatchedTdMpc2Planner(agent, expose_plan=False, bf16=fast)
-    env = env.append_transform(planner.make_tensordict_primer()) if isinstance(env, TransformedEnv) else TransformedEnv(env, planner.make_tensordict_primer())
+    drift = float(cfg.get("seed_drift") or 0.0)
+    if drift > 0:
+        env = DriftingSeedEnv(env, planner.make_tensordict_primer(), drift=drift)
+    elif isinstance(env, TransformedEnv):
+        env = env.append_transform(planner.make_tensordict_primer())
+    else:
+        env = TransformedEnv(env, planner.make_tensordict_primer())
     buffer = make_buffer(
         int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size,
         storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(out / "buffer"),

@@ -39,14 +39,25 @@ def test_pixels_and_lidar_keys():
     assert (td["lidar"] < 10).any()  # plants and ground are hit
 
 
-def test_cached_front_camera_renders_what_physics_render_does():
+@pytest.mark.parametrize("spawn_x", [None, 40.0])
+def test_cached_front_camera_renders_what_physics_render_does(spawn_x):
+    """``render_front`` (cached camera, culled and far terrain tiles) gives ``Physics.render``'s pixels, at the
+    row start and mid-row, where the tiles behind the robot are culled; the far tiles' 50 cm cells may move
+    the ground's silhouette against the sky by a pixel here and there (8-17 of 71680 pixels in our runs)."""
     env = make_env(TASKS / "field_flowering.yaml", pixels=True, perception="none")
-    td = env.reset()
+    td = env.reset(spawn_x=spawn_x) if spawn_x else env.reset()
     physics = env.base_env.physics
     for _ in range(3):  # the robot and the streamed plants move between frames
         td = env.step(td.set("action", STRAIGHT))["next"]
         fresh = physics.render(224, 320, camera_id="front")
-        assert np.array_equal(td["pixels"].numpy(), fresh)
+        assert (td["pixels"].numpy() != fresh).any(-1).mean() < 5e-4
+    fine, far = physics._front_culler.groups(physics)
+    drawn = (fine == 0) | (far == 0)
+    assert not ((fine == 0) & (far == 0)).any()  # never both versions of a tile
+    behind = physics._front_culler.centre[:, 0] < physics.robot_pose()[0] - 5.0
+    if spawn_x:
+        assert behind.any() and not drawn[behind].any()
+    assert 0 < (fine == 0).sum() < (far == 0).sum()
 
 
 def test_straight_at_lane_centre_does_not_collide():
@@ -139,6 +150,40 @@ def test_spawn_reset_keeps_field_and_centres_robot():
     assert env.base_env.task.field is field
     assert float(td["info", "x_along_row"]) == pytest.approx(12.5, abs=1e-3)
     assert float(td["info", "offset"]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_terrain_is_physical_robot_and_plants_stand_on_it():
+    """The height field holds the scenario's height map: the robot settles on it and tilts while driving
+    over it; stalks stand on the local ground."""
+    from lecrop_torchrl.envs.crop_row import make_environment
+    from lecrop_torchrl.envs.crop_row_mjcf import ROBOT, terrain_tiles
+    from lecrop_torchrl.envs.field import terrain_heights
+
+    env = make_environment(TASKS / "field_flowering.yaml", seed=0)
+    env.reset()
+    physics, task = env.physics, env.task
+    heights = terrain_heights(task.scenario)
+    assert heights.max() > 0.05
+    m = physics.model
+    contact = m.hfield_data[: heights.size] * m.hfield_size[0, 2]  # the contact height field comes first
+    np.testing.assert_allclose(contact, heights.ravel(), atol=1e-6)
+    tile = m.name2id("terrain_tile7", "hfield")  # a render tile holds its block of the same map
+    block = m.hfield_data[m.hfield_adr[tile]:][: m.hfield_nrow[tile] * m.hfield_ncol[tile]] * m.hfield_size[0, 2]
+    r0, r1, c0, c1 = terrain_tiles(heights.shape)[7]
+    np.testing.assert_allclose(block, heights[r0:r1 + 1, c0:c1 + 1].ravel(), atol=1e-6)
+    for _ in range(30):  # settle at rest
+        env.step(np.array([-1.0, 0.0]))
+    x, y, _ = physics.robot_pose()
+    assert abs(physics.named.data.qpos["robot"][2] - ROBOT.body_z - task.ground_height(x, y)) < 0.01
+    tilt = []
+    for _ in range(100):
+        env.step(np.array([0.8, 0.0]))
+        tilt.append(np.degrees(physics.roll_pitch()))
+    assert np.std(tilt, axis=0).min() > 0.3  # the bumps rock the body (degrees)
+    plants = task._streamer.plant_ids[physics.model.geom_pos[task._streamer.plant_ids, 2] > -1]
+    base = physics.model.geom_pos[plants, 2] - physics.model.geom_size[plants, 1]
+    ground = [task.ground_height(*physics.model.geom_pos[i, :2]) for i in plants]
+    np.testing.assert_allclose(base, ground, atol=1e-9)
 
 
 def test_reverse_direction_frames():

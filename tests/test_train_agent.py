@@ -27,7 +27,7 @@ def _load_recipe():
 
 
 train_agent = _load_recipe()
-from agent_utils import evaluate  # noqa: E402  (recipes/ is on sys.path now)
+from agent_utils import DriftingSeedEnv, evaluate  # noqa: E402  (recipes/ is on sys.path now)
 
 from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
 from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint  # noqa: E402
@@ -169,6 +169,23 @@ def test_planner_primer_and_collector_carry_warm_start(tmp_path):
         else:
             assert not bool(init)
             assert torch.allclose(prev, seen[t - 1][2])  # the previous fitted mean came back
+
+
+def test_drifting_seed_actions_hold_a_bias_per_episode_and_reach_the_collector():
+    """Collector seed frames come from the env's ``rand_action``: one bias per episode, redrawn at reset."""
+    from torchrl.collectors import Collector
+
+    torch.manual_seed(0)
+    env = DriftingSeedEnv(Toy1D(0), InitTracker(), drift=1.0, noise=0.05)
+    col = Collector(env, None, frames_per_batch=120, total_frames=120, init_random_frames=120)
+    data = next(iter(col))
+    col.shutdown()
+    a = data["action"].reshape(3, 40)  # three 40-step episodes
+    assert a.abs().max() <= 1.0
+    assert (a.std(1) < 0.1).all()  # steady within an episode (noise 0.05 of the half range)
+    assert (a.mean(1)[1:] - a.mean(1)[:-1]).abs().min() > 0.1  # a fresh bias per episode (this seed)
+    with pytest.raises(ValueError, match="seed_drift"):
+        DriftingSeedEnv(Toy1D(0), drift=0.0)
 
 
 def test_hydra_config_composes_for_both_envs():

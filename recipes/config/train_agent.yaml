@@ -18,6 +18,8 @@ save_buffer: true           # put the replay buffer in the checkpoint (needed fo
 buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
 resume: null                # path to a checkpoint.pt to continue
 utd: 1                      # updates per agent step after seeding
+seed_drift: 0.0             # 0: uniform random seed actions (TorchRL's); > 0: a per-episode action bias
+                            # ~ U(+-seed_drift) (fraction of the half range) plus N(0, 0.3) noise
 pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)
 fast: false                 # bf16 autocast in the planner and the learner's update (AMX/AVX-512 on this CPU)
 threads: 1                  # torch threads

@@ -23,14 +23,18 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from lecrop_torchrl.envs.crop_row_mjcf import PARKED_Z, ROBOT, RobotSpec, build_mjcf, slot_counts
-from lecrop_torchrl.envs.field import (
-    TERRAIN_RESOLUTION,
-    Field,
-    generate_field,
-    terrain_extent,
-    terrain_heights,
+from lecrop_torchrl.envs.crop_row_mjcf import (
+    FAR_TILE_CELLS,
+    FAR_TILE_DISTANCE,
+    HIDDEN_GROUP,
+    PARKED_Z,
+    ROBOT,
+    RobotSpec,
+    build_mjcf,
+    slot_counts,
+    terrain_tiles,
 )
+from lecrop_torchrl.envs.field import Field, generate_field, ground_height, terrain_extent, terrain_heights
 from lecrop_torchrl.envs.lidar import Lidar
 from lecrop_torchrl.envs.scenario import Scenario, load_scenario
 from lecrop_torchrl.perception.keypoints import row_keypoints
@@ -83,6 +87,51 @@ def paper_reward(cmd: np.ndarray, prev_cmd: np.ndarray, collided: bool, v_target
     return float(math.exp(r_task) / (1.0 + math.exp(p_stab + p_col)))
 
 
+class TileCuller:
+    """Which terrain render tiles a camera draws: those its view frustum can reach, each as its fine version
+    (``ground_tile*``) within FAR_TILE_DISTANCE of the camera and as its coarse far version (``ground_far*``)
+    beyond.
+
+    A tile is left out only when all eight corners of its box lie outside one of the frustum's six planes
+    (near, far, left, right, top, bottom), so nothing in view is dropped; the planes are widened by 2 %.
+    """
+
+    def __init__(self, physics: "Physics", camera: str, height: int, width: int) -> None:
+        m = physics.model
+        self.cam = m.name2id(camera, "camera")
+        names = [m.id2name(i, "geom") or "" for i in range(m.ngeom)]
+        self.fine = np.array([i for i, n in enumerate(names) if n.startswith("ground_tile")], dtype=int)
+        self.coarse = np.array([i for i, n in enumerate(names) if n.startswith("ground_far")], dtype=int)
+        size = m.hfield_size[m.geom_dataid[self.fine]]  # [T, 4]: half x, half y, top, base depth
+        sign = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)] * 2, dtype=float)  # [8, 2]
+        top = np.repeat([False, True], 4)  # bottom, then top corners
+        self.centre, self.half = m.geom_pos[self.fine, :2], size[:, :2]
+        self.corners = np.empty((len(self.fine), 8, 3))
+        self.corners[..., :2] = self.centre[:, None] + sign * self.half[:, None]
+        self.corners[..., 2] = m.geom_pos[self.fine, None, 2] + np.where(top, size[:, None, 2], -size[:, None, 3])
+        self.tan_v = 1.02 * math.tan(math.radians(float(m.cam_fovy[self.cam])) / 2)
+        self.tan_h = self.tan_v * width / height
+        self.near = float(m.vis.map.znear * m.stat.extent)
+        self.far = float(m.vis.map.zfar * m.stat.extent)
+
+    def groups(self, physics: "Physics") -> tuple[np.ndarray, np.ndarray]:
+        """Geom groups [T] of the fine and the far tiles for the camera's current pose (0 drawn, else hidden)."""
+        pos, axes = physics.data.cam_xpos[self.cam], physics.data.cam_xmat[self.cam].reshape(3, 3)
+        c = (self.corners - pos) @ axes  # camera frame: x right, y up, looking along -z
+        depth = -c[..., 2]
+        outside = (depth < self.near, depth > self.far, c[..., 0] < -self.tan_h * depth,
+                   c[..., 0] > self.tan_h * depth, c[..., 1] < -self.tan_v * depth, c[..., 1] > self.tan_v * depth)
+        seen = ~np.any([o.all(-1) for o in outside], axis=0)
+        gap = np.maximum(np.abs(pos[:2] - self.centre) - self.half, 0.0)  # to the tile's nearest point
+        near = np.hypot(gap[:, 0], gap[:, 1]) < FAR_TILE_DISTANCE
+        return np.where(seen & near, 0, HIDDEN_GROUP), np.where(seen & ~near, 0, HIDDEN_GROUP)
+
+    def restore(self, physics: "Physics") -> None:
+        """The whole ground in its fine version, as every other camera draws it."""
+        physics.model.geom_group[self.fine] = 0
+        physics.model.geom_group[self.coarse] = HIDDEN_GROUP
+
+
 class Physics(dm_mujoco.Physics):
     """Crop-row physics with named quantities relative to the lane being driven."""
 
@@ -93,15 +142,24 @@ class Physics(dm_mujoco.Physics):
     def render_front(self, height: int, width: int) -> np.ndarray:
         """The front camera's RGB image [height, width, 3] (uint8).
 
-        The same pixels as ``self.render(height, width, camera_id="front")``, but the ``dm_control``
+        What ``self.render(height, width, camera_id="front")`` draws, but the ``dm_control``
         ``Camera`` (and its ``MjvScene``, ~10 ms to allocate for this model) is built once per size and
-        model and re-used, where ``Physics.render`` builds a new one on every call.
+        model and re-used, where ``Physics.render`` builds a new one on every call; and of the terrain's render
+        tiles it draws only those in the camera's view, beyond FAR_TILE_DISTANCE in their coarse version (the
+        ground was three quarters of a frame's cost). Up to FAR_TILE_DISTANCE the pixels are the same as
+        ``Physics.render``'s; beyond, the 50 cm far cells smooth bumps that span about a pixel.
         """
         key = (id(self.model.ptr), id(self.data.ptr), height, width)
         if getattr(self, "_front_camera_key", None) != key:
             self._front_camera = dm_mujoco.Camera(self, height, width, camera_id="front")
+            self._front_culler = TileCuller(self, "front", height, width)
             self._front_camera_key = key
-        return self._front_camera.render()
+        culler = self._front_culler
+        self.model.geom_group[culler.fine], self.model.geom_group[culler.coarse] = culler.groups(self)
+        try:
+            return self._front_camera.render()
+        finally:
+            culler.restore(self)
 
     def set_lane(self, lane_y: float, direction: float, row_length: float):
         self.lane_y, self.direction, self.row_length = float(lane_y), float(direction), float(row_length)
@@ -199,7 +257,7 @@ class PlantStreamer:
         model.geom_pos[ids, 2] = PARKED_Z
         model.geom_pos[ids[:n], 0] = f.x[sel]
         model.geom_pos[ids[:n], 1] = f.y[sel]
-        model.geom_pos[ids[:n], 2] = f.height[sel] / 2
+        model.geom_pos[ids[:n], 2] = f.ground[sel] + f.height[sel] / 2
         model.geom_size[ids[:n], 0] = f.radius[sel]
         model.geom_size[ids[:n], 1] = f.height[sel] / 2
         model.geom_rbound[ids[:n]] = np.hypot(f.radius[sel], f.height[sel] / 2)
@@ -216,7 +274,7 @@ class PlantStreamer:
         yaw, length = f.leaf_yaw[leaves], f.leaf_length[leaves]
         model.geom_pos[ids[:m], 0] = f.x[plant] + np.cos(yaw) * length / 2
         model.geom_pos[ids[:m], 1] = f.y[plant] + np.sin(yaw) * length / 2
-        model.geom_pos[ids[:m], 2] = f.leaf_z[leaves]
+        model.geom_pos[ids[:m], 2] = f.ground[plant] + f.leaf_z[leaves]
         model.geom_size[ids[:m], 0] = length / 2
         model.geom_size[ids[:m], 1] = np.where(f.leaf_occludes[leaves], 0.06, 0.03)
         model.geom_rbound[ids[:m]] = length / 2 + 0.06
@@ -267,6 +325,8 @@ class CropRow(base.Task):
         s = self.scenario
         self._heights = terrain_heights(s)
         self._extent = terrain_extent(s)
+        if self._heights.any():
+            write_terrain(physics.model, self._heights, self._extent)
 
     def initialize_episode(self, physics: Physics):
         s = self.scenario
@@ -299,14 +359,7 @@ class CropRow(base.Task):
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) under world (x, y), bilinear in the height map."""
-        h = self._heights
-        if not h.any():
-            return 0.0
-        x0, _, y0, _ = self._extent
-        fx, fy = (x - x0) / TERRAIN_RESOLUTION, (y - y0) / TERRAIN_RESOLUTION
-        i, j = int(np.clip(fy, 0, h.shape[0] - 2)), int(np.clip(fx, 0, h.shape[1] - 2))
-        ty, tx = np.clip(fy - i, 0, 1), np.clip(fx - j, 0, 1)
-        return float((1 - ty) * ((1 - tx) * h[i, j] + tx * h[i, j + 1]) + ty * ((1 - tx) * h[i + 1, j] + tx * h[i + 1, j + 1]))
+        return float(ground_height(self._heights, self._extent, x, y))
 
     # -- control ---------------------------------------------------------------------------------------------
     def action_spec(self, physics):
@@ -406,6 +459,25 @@ class CropRow(base.Task):
         near = (f.leaf_occludes & into_lane & (f.x[plant] >= lo) & (f.x[plant] <= hi)
                 & np.isin(f.row[plant], (left_row, right_row)))
         return float(1.0 - math.exp(-f.leaf_length[near].sum() / 0.4))
+
+
+def write_terrain(model, heights: np.ndarray, extent: tuple[float, float, float, float]) -> None:
+    """The height map into the contact height field and its render tiles, fine and far (``build_mjcf``
+    declares their sizes only). Samples are 0..1 of the elevation size, which is the map's maximum; MuJoCo's
+    rows run along +y from the field's -y edge, as the map's do. The far version of a tile samples the map
+    (bilinear) on its coarser grid. Called before any render context uploads the height fields."""
+    x0, x1, y0, y1 = extent
+    dx, dy = (x1 - x0) / (heights.shape[1] - 1), (y1 - y0) / (heights.shape[0] - 1)
+    pieces = [heights]
+    for r0, r1, c0, c1 in terrain_tiles(heights.shape):
+        pieces.append(heights[r0:r1 + 1, c0:c1 + 1])
+        gx, gy = np.meshgrid(np.linspace(x0 + c0 * dx, x0 + c1 * dx, FAR_TILE_CELLS + 1),
+                             np.linspace(y0 + r0 * dy, y0 + r1 * dy, FAR_TILE_CELLS + 1))
+        pieces.append(ground_height(heights, extent, gx, gy))
+    if model.nhfield != len(pieces):
+        raise ValueError(f"model has {model.nhfield} height fields, the map makes {len(pieces)}")
+    for adr, piece in zip(model.hfield_adr, pieces, strict=True):
+        model.hfield_data[adr:adr + piece.size] = piece.ravel() / model.hfield_size[0, 2]
 
 
 def make_environment(scenario: Scenario | str | Path, *, lane: int | None = None, direction: int = 1,

@@ -23,6 +23,19 @@ from lecrop_torchrl.perception.keypoints import CameraModel
 
 GROUND, WHEEL, CHASSIS, PLANT = 1, 2, 4, 8
 PARKED_Z = -20.0  # unused slots wait far below the ground
+HIDDEN_GROUP = 3  # geom group MuJoCo's default render options leave out
+TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
+FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
+FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
+
+
+def terrain_tiles(shape: tuple[int, int], cells: int = TERRAIN_TILE) -> list[tuple[int, int, int, int]]:
+    """Render tiles of a height map of ``shape`` [ny, nx]: ``(r0, r1, c0, c1)`` sample ranges, inclusive, with
+    neighbouring tiles sharing their border samples so that together they draw the same surface."""
+    ny, nx = shape
+    rows = [(r, min(r + cells, ny - 1)) for r in range(0, ny - 1, cells)]
+    cols = [(c, min(c + cells, nx - 1)) for c in range(0, nx - 1, cells)]
+    return [(r0, r1, c0, c1) for r0, r1 in rows for c0, c1 in cols]
 WHEELS = ("left", "right")
 
 
@@ -41,6 +54,7 @@ class RobotSpec:
     wheel_width: float = 0.05
     caster_x: float = 0.2
     caster_radius: float = 0.04
+    caster_stiffness: float = 400.0  # N/m, the casters' vertical springs
     wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
     wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
     camera: CameraModel = CameraModel()
@@ -81,11 +95,26 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
                   f'size="{(x1 - x0) / 2} {(y1 - y0) / 2} 0.1" material="ground" '
                   f'contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>')
     else:
+        # One height field for contacts, never drawn, and the same surface cut into render tiles (no contacts),
+        # each also in a coarse far version: ``Physics.render_front`` culls tiles outside the camera's view
+        # and draws the far version beyond FAR_TILE_DISTANCE. The whole ~100 k-cell field cost ~32 ms of a
+        # 43 ms frame on a Mesa CPU thread, mostly in sub-pixel triangles far down the row.
         ny, nx = heights.shape
-        ground_asset = (f'<hfield name="terrain" nrow="{ny}" ncol="{nx}" '
-                        f'size="{(x1 - x0) / 2} {(y1 - y0) / 2} {max(hmax, 1e-3)} 0.1"/>')
-        ground = (f'<geom name="ground" type="hfield" hfield="terrain" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
-                  f'material="ground" contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>')
+        dx, dy = (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1)
+        zsize = max(hmax, 1e-3)
+        assets = [f'<hfield name="terrain" nrow="{ny}" ncol="{nx}" size="{(x1 - x0) / 2} {(y1 - y0) / 2} {zsize} 0.1"/>']
+        geoms = [f'<geom name="ground" type="hfield" hfield="terrain" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
+                 f'group="{HIDDEN_GROUP}" contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>']
+        for k, (r0, r1, c0, c1) in enumerate(terrain_tiles(heights.shape)):
+            assets.append(f'<hfield name="terrain_tile{k}" nrow="{r1 - r0 + 1}" ncol="{c1 - c0 + 1}" '
+                          f'size="{(c1 - c0) * dx / 2} {(r1 - r0) * dy / 2} {zsize} 0.1"/>')
+            assets.append(f'<hfield name="terrain_far{k}" nrow="{FAR_TILE_CELLS + 1}" ncol="{FAR_TILE_CELLS + 1}" '
+                          f'size="{(c1 - c0) * dx / 2} {(r1 - r0) * dy / 2} {zsize} 0.1"/>')
+            for name, group in ((f"tile{k}", 0), (f"far{k}", HIDDEN_GROUP)):
+                geoms.append(f'<geom name="ground_{name}" type="hfield" hfield="terrain_{name}" group="{group}" '
+                             f'pos="{x0 + (c0 + c1) * dx / 2} {y0 + (r0 + r1) * dy / 2} 0" material="ground" '
+                             f'contype="0" conaffinity="0"/>')
+        ground_asset, ground = "\n    ".join(assets), "\n    ".join(geoms)
 
     cam = r.camera
     pitch = math.radians(cam.pitch_deg)
@@ -103,10 +132,16 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
               material="tyre"/>
       </body>""")
     for name, cx in (("front", r.caster_x), ("rear", -r.caster_x)):
-        # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body.
+        # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body, on a
+        # sprung vertical slide: rigid casters 0.2 m from the axle high-centred the body on bumpy ground (the
+        # wheels spun in the air in a dip); sprung, they carry at most ~13 % of the weight over +-4 cm.
         wheels.append(f"""
-      <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" pos="{cx} 0 {r.caster_radius - r.body_z + 0.008}"
-            mass="0.2" condim="1" group="2" contype="{WHEEL}" conaffinity="{GROUND}" material="tyre"/>""")
+      <body name="caster_{name}" pos="{cx} 0 {r.caster_radius - r.body_z + 0.008}">
+        <joint name="caster_{name}" type="slide" axis="0 0 1" range="-0.02 0.06" stiffness="{r.caster_stiffness}"
+               damping="8"/>
+        <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" mass="0.2" condim="1" group="2"
+              contype="{WHEEL}" conaffinity="{GROUND}" material="tyre"/>
+      </body>""")
     actuators = "\n".join(
         f'<velocity name="wheel_{n}" joint="wheel_{n}" kv="{r.wheel_kv}" ctrlrange="-20 20" '
         f'forcerange="{-r.wheel_torque} {r.wheel_torque}" forcelimited="true"/>'

@@ -44,6 +44,7 @@ class Field:
     leaf_occludes: np.ndarray  # bool: the leaf sticks into the lane at camera height
     gaps: list[tuple[int, float, float]]  # (row, x0, x1) in world x, scenario and random gaps
     heights: np.ndarray  # terrain height map [ny, nx] (m), zeros when flat
+    ground: np.ndarray  # terrain height (m) under each plant: stalks stand on the ground
     row_x: dict[int, np.ndarray]  # row -> sorted x of its present plants
 
     @property
@@ -118,7 +119,8 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
     return Field(
         row=row_idx, x=x, y=y, radius=radius, height=height, rgba=rgba,
         leaf_plant=leaf_plant, leaf_yaw=leaf_yaw, leaf_length=leaf_length, leaf_z=leaf_z, leaf_rgba=leaf_rgba,
-        leaf_occludes=leaf_occludes, gaps=gaps, heights=terrain_heights(s), row_x=row_x,
+        leaf_occludes=leaf_occludes, gaps=gaps, heights=terrain_heights(s),
+        ground=ground_height(terrain_heights(s), terrain_extent(s), x, y), row_x=row_x,
     )
 
 
@@ -151,6 +153,24 @@ def terrain_heights(s: Scenario) -> np.ndarray:
     """
     return _terrain_heights(terrain_extent(s), float(s.terrain["roughness"]), float(s.terrain["bump_height"]),
                             int(s.seed))
+
+
+def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float], x, y) -> np.ndarray:
+    """Terrain height (m) under world ``(x, y)`` (arrays or floats), bilinear in the height map.
+
+    MuJoCo's height field splits each 10 cm cell into two triangles instead; on this smooth terrain the two
+    surfaces differ by a few millimetres at most.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if not heights.any():
+        return np.zeros(np.broadcast(x, y).shape)
+    x0, _, y0, _ = extent
+    fx, fy = (x - x0) / TERRAIN_RESOLUTION, (y - y0) / TERRAIN_RESOLUTION
+    i = np.clip(np.floor(fy), 0, heights.shape[0] - 2).astype(int)
+    j = np.clip(np.floor(fx), 0, heights.shape[1] - 2).astype(int)
+    ty, tx = np.clip(fy - i, 0, 1), np.clip(fx - j, 0, 1)
+    h = heights
+    return (1 - ty) * ((1 - tx) * h[i, j] + tx * h[i, j + 1]) + ty * ((1 - tx) * h[i + 1, j] + tx * h[i + 1, j + 1])
 
 
 @functools.lru_cache(maxsize=8)

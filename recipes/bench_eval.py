@@ -3,8 +3,9 @@
 One thread for torch and for Mesa (``LP_NUM_THREADS=1``), the field scenario, the shipped weights. Figures,
 medians; old and new side by side (called in turn) where a change replaced a slower path:
 
-* ``render``: the front camera through ``Physics.render`` (a new ``Camera`` and ``MjvScene`` per frame)
-  against ``Physics.render_front`` (built once); the pixels are the same (``tests/test_crop_row.py``);
+* ``render``: the front camera through ``Physics.render`` (a new ``Camera`` and ``MjvScene`` per frame, the
+  whole terrain at full resolution) against ``Physics.render_front`` (built once; terrain tiles culled to the
+  view, coarse beyond 6 m); fewer than 0.05 % of the pixels differ (``tests/test_crop_row.py``);
 * ``backbone``: RowFollowNet on one 224x320 frame;
 * ``plan``: the LeCropFollow policy's call (plan + predicted reward/value) in each ablation mode;
 * ``q_two_members``: the planner's two-member value through ``torch.vmap`` against the inference loop

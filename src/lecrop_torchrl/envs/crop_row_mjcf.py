@@ -27,6 +27,7 @@ HIDDEN_GROUP = 3  # geom group MuJoCo's default render options leave out
 TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
 FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
 FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
+WHEELS = ("left", "right")
 
 
 def terrain_tiles(shape: tuple[int, int], cells: int = TERRAIN_TILE) -> list[tuple[int, int, int, int]]:
@@ -36,7 +37,6 @@ def terrain_tiles(shape: tuple[int, int], cells: int = TERRAIN_TILE) -> list[tup
     rows = [(r, min(r + cells, ny - 1)) for r in range(0, ny - 1, cells)]
     cols = [(c, min(c + cells, nx - 1)) for c in range(0, nx - 1, cells)]
     return [(r0, r1, c0, c1) for r0, r1 in rows for c0, c1 in cols]
-WHEELS = ("left", "right")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -116,11 +116,12 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
         leaf_rgba[:, :3] = lo + (hi - lo) * rng.random((m, 1))
 
     row_x = {int(r): x[row_idx == r] for r in rows}
+    heights = terrain_heights(s)
     return Field(
         row=row_idx, x=x, y=y, radius=radius, height=height, rgba=rgba,
         leaf_plant=leaf_plant, leaf_yaw=leaf_yaw, leaf_length=leaf_length, leaf_z=leaf_z, leaf_rgba=leaf_rgba,
-        leaf_occludes=leaf_occludes, gaps=gaps, heights=terrain_heights(s),
-        ground=ground_height(terrain_heights(s), terrain_extent(s), x, y), row_x=row_x,
+        leaf_occludes=leaf_occludes, gaps=gaps, heights=heights,
+        ground=ground_height(heights, terrain_extent(s), x, y), row_x=row_x,
     )
 
 

@@ -5,9 +5,10 @@ recipes/bench_agent.py [key=value ...]`` runs it alone (prints a table, writes `
 
 Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` torch threads):
 * ``plan_b1`` / ``plan_b16``: one planner call for 1 / 16 envs, ``paper`` config, observation
-  13442, action 2 — ours fp32, ours bf16 autocast, stock ``TdMpc2Planner`` (which loops over
-  envs in Python) on stock components built by TorchRL's own TD-MPC2 factories;
-* ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours vs stock
+  13442, action 2 — ours fp32, ours bf16 (the planner's bf16 weight snapshot,
+  ``planning/networks.py``), stock ``TdMpc2Planner`` (which loops over envs in Python) on stock
+  components built by TorchRL's own TD-MPC2 factories;
+* ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
 * ``equivalence``: bf16 vs fp32 planner actions on the same states and seeds, against the
   fp32 planner's own seed-to-seed spread (the stated tolerance: bf16 must not move actions

@@ -19,8 +19,9 @@ extended here because the stock planner falls short for this project:
 * **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
   termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
   no termination model, so it plans through collisions);
-* optional **bf16 autocast** for the network calls (AMX/AVX-512 on this CPU), scoring and
-  refitting stay in fp32; see ``recipes/bench_agent.py`` for the equivalence check;
+* optional **bf16 fast path** for the network calls (a bf16 weight snapshot, AMX/AVX-512 matmuls,
+  fused dynamics/reward and Q-member matmuls; :mod:`.networks`), scoring and refitting stay in
+  fp32; see ``recipes/bench_agent.py`` for the equivalence check;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
   reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``.
 
@@ -40,7 +41,7 @@ from torchrl.modules import TdMpc2Planner
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.config import PLANNER_MODES, AgentConfig
-from ..world_model.math import two_hot_decode
+from .networks import Bf16Networks, Fp32Networks
 
 __all__ = ["PLAN_KEYS", "BatchedTdMpc2Planner"]
 
@@ -63,7 +64,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: ``"full"``, ``"h1"`` or ``"prior"`` (defaults to ``cfg.planner_mode``).
         expose_plan: write the ``("planner", ...)`` keys (turn off inside training
             collection to keep the buffer small).
-        bf16: run network calls under ``torch.autocast(cpu, bfloat16)``.
+        bf16: plan with the bf16 snapshot of the networks (:class:`~.networks.Bf16Networks`).
     """
 
     def __init__(
@@ -101,12 +102,8 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         self.bf16 = bf16
         if expose_plan:
             self.out_keys = self.out_keys + list(PLAN_KEYS.values())
-        # plain networks, called directly in the inner loop
-        self._enc = agent.world_model.encoder.module
-        self._dyn = agent.world_model.dynamics.module
-        self._rew = agent.world_model.reward_head.module
-        self._pi = agent.policy_prior.module
-        self._term = agent.termination.module if agent.termination is not None else None
+        #: the network calls of the inner loop: the modules themselves, or their bf16 snapshot
+        self.nets = Bf16Networks(agent) if bf16 else Fp32Networks(agent)
 
     @contextlib.contextmanager
     def _inference_components(self):
@@ -122,54 +119,33 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             yield
 
     # ------------------------------------------------------------ network calls
-    def _autocast(self):
-        if self.bf16:
-            return torch.autocast("cpu", dtype=torch.bfloat16)
-        return contextlib.nullcontext()
-
-    def _pi_sample(self, z: torch.Tensor) -> torch.Tensor:
-        return self._pi(z)[0].float()
-
-    def _pi_mean(self, z: torch.Tensor) -> torch.Tensor:
-        return self._pi(z)[1].float()
-
-    def _za(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        return torch.cat([z, a.to(z.dtype)], dim=-1)
-
-    def _q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        """TD-MPC2 value: mean of two random online Q members, decoded; ``[..., 1]``."""
-        return self.q_ensemble.reduce_values(z, a, reduction="avg", source="detached")
-
     def _imagined_return(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Discounted H-step reward + terminal value for ``actions`` [..., H, A] from ``z`` [..., L].
 
-        Episodic agents stop counting after the first step whose termination head says
+        ``z`` may broadcast against the samples (``[E, 1, L]`` for ``[E, N, H, A]``).
+        Episodic agents stop counting after the first step the termination head says
         "ended" (probability > 0.5): that step's reward counts, later ones and the terminal
         value do not (TD-MPC2's episodic planning).
         """
-        q = self.q_ensemble
-        value = torch.zeros(z.shape[:-1], dtype=torch.float32, device=z.device)
+        value = torch.zeros(actions.shape[:-2], dtype=torch.float32, device=z.device)
         alive = torch.ones_like(value)
         discount = 1.0
         for t in range(actions.shape[-2]):
-            za = self._za(z, actions[..., t, :])
-            reward = two_hot_decode(self._rew(za).float(), q.vmin, q.vmax, q.num_bins).squeeze(-1)
-            z = self._dyn(za)
+            z, reward = self.nets.step(z, actions[..., t, :])
             value = value + discount * alive * reward
             discount *= self.discount
-            if self._term is not None:
-                alive = alive * (self._term(z).squeeze(-1) <= 0).float()  # logit <= 0: p(ended) <= 0.5
-        terminal = self._q_avg_two(z, self._pi_sample(z)).squeeze(-1)
+            alive = alive * (1.0 - self.nets.ended(z))
+        terminal = self.nets.q_avg_two(z, self.nets.policy(z))
         return value + discount * alive * terminal
 
     def _policy_rollout(self, z: torch.Tensor, horizon: int, sample: bool = True) -> torch.Tensor:
         """Actions of π unrolled through d for ``horizon`` steps: [..., horizon, A]."""
         out = []
         for t in range(horizon):
-            a = self._pi_sample(z) if sample else self._pi_mean(z)
+            a = self.nets.policy(z, sample)
             out.append(a)
             if t < horizon - 1:
-                z = self._dyn(self._za(z, a))
+                z = self.nets.step(z, a)[0]
         return torch.stack(out, dim=-2)
 
     # ----------------------------------------------------------------- planning
@@ -203,17 +179,16 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             warm[:, :-1] = prev_mean[:, 1:].float()
             mean = torch.where(is_init.view(E, 1, 1), mean, warm)
         std = torch.full((E, H, A), self.max_std, device=z.device)
-        zc = z[:, None].expand(E, N, z.shape[-1])
         pi_actions = None
         if P:
-            pi_actions = self._policy_rollout(zc[:, :P], H)  # [E, P, H, A]
+            pi_actions = self._policy_rollout(z[:, None].expand(E, P, z.shape[-1]), H)  # [E, P, H, A]
             if self.prior_coef:
                 mean = (1 - self.prior_coef) * mean + self.prior_coef * pi_actions.mean(1)
         for _ in range(self.iterations):
             noise = torch.randn(E, N - P, H, A, device=z.device)
             sampled = (mean[:, None] + std[:, None] * noise).clamp(-1, 1)
             actions = sampled if pi_actions is None else torch.cat([pi_actions, sampled], dim=1)
-            value = self._imagined_return(zc, actions).nan_to_num(0.0)  # [E, N]
+            value = self._imagined_return(z[:, None], actions).nan_to_num(0.0)  # [E, N]
             elite_value, elite_idx = torch.topk(value, K, dim=1)  # [E, K]
             elite_actions = torch.gather(actions, 1, elite_idx[..., None, None].expand(E, K, H, A))
             score = torch.exp(self.temperature * (elite_value - elite_value.max(1, keepdim=True).values))
@@ -253,8 +228,9 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             if is_init is None
             else is_init.reshape(E).to(torch.bool)
         )
-        with self._inference_components(), self._autocast():
-            z = self._enc(flat)
+        with self._inference_components():
+            self.nets.refresh()
+            z = self.nets.encode(flat)
             out = self.plan(z, prev, is_init)
         out["latent"] = z
         tensordict.set(self.action_key, out["action"].reshape(*batch, self.action_dim).to(obs.dtype))

@@ -87,7 +87,9 @@ class TdMpc2Learner:
         cfg = self.agent.cfg
         self.agent.train()
         for key, value in batch.items(True, True):
-            if value.is_floating_point() and not torch.isfinite(value).all():
+            # the sum is NaN/inf when an element is (or on overflow, |sum| > 3e38, which would break the
+            # loss too): ~1 ms for the [256, 3, 13442] observations, where ``isfinite(...).all()`` took ~36
+            if value.is_floating_point() and not torch.isfinite(value.sum()):
                 raise NonFiniteLossError(
                     f"non-finite values in the sampled batch entry {key!r} at update {self.num_updates}; "
                     "parameters were left at their last finite values"

@@ -10,6 +10,7 @@ so this module owns an equivalent public builder instead of importing it.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MLP
 
@@ -19,23 +20,24 @@ __all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp"]
 
 
 class FastMish(nn.Module):
-    """Mish, ``x · tanh(softplus(x))``, written as ``x · n / (n + 2)`` with ``n = eˣ (eˣ + 2)``.
+    """Mish, ``x · tanh(softplus(x))``; without autograd written as ``x · n / (n + 2)``, ``n = eˣ (eˣ + 2)``.
 
     The same function as ``nn.Mish`` (``tanh(log(1 + eˣ)) = ((1 + eˣ)² − 1) / ((1 + eˣ)² + 1)``; max abs
-    difference ~1e-6 in fp32), but ``aten::mish`` and ``aten::softplus`` are slow on this CPU build
-    (profiled: softplus ~8× the cost of exp on a [272, 256] block, and Mish a third of an update) while
-    ``exp`` is vectorised. ``x`` is clamped at 20 inside the exponential (``n / (n + 2)`` is 1 in fp32
-    there), so nothing overflows. Without autograd the intermediate buffers are reused in place.
+    difference ~1e-6 in fp32). Inference (planning) takes the ``exp`` form in place: ``aten::mish`` and
+    ``aten::softplus`` are slow forward kernels on this CPU build (profiled: ~3× this form on a [272, 512]
+    block, and Mish was a third of a planning call). With autograd it calls ``aten::mish``, whose fused
+    backward beats autograd through the ``exp`` form (10 vs 20 ms forward + backward on the update's
+    [5, 256, 3, 512] Q activations, measured interleaved). ``x`` is clamped at 20 inside the exponential
+    (``n / (n + 2)`` is 1 in fp32 there), so nothing overflows.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
         xf = x if x.dtype == torch.float32 else x.float()
-        e = torch.exp(xf.clamp(max=20.0))
         if torch.is_grad_enabled() and xf.requires_grad:
-            n = e * (e + 2.0)
-            out = xf * n / (n + 2.0)
+            out = F.mish(xf)
         else:
+            e = torch.exp(xf.clamp(max=20.0))
             n = e.add(2.0).mul_(e)
             out = n.div_(n + 2.0).mul_(xf)
         return out if out.dtype == x.dtype else out.to(x.dtype)

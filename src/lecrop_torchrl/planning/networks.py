@@ -1,0 +1,214 @@
+"""The TD-MPC2 network calls the planner makes: the fp32 reference and a bf16 fast path.
+
+Both classes offer ``encode``, ``step`` (dynamics + decoded reward), ``ended`` (termination
+head), ``policy`` (π sample or mean) and ``q_avg_two`` (TD-MPC2's planning value: the mean
+of two random Q members); :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` plans
+with either.
+
+:class:`Fp32Networks` calls the agent's modules as they are (the reference).
+:class:`Bf16Networks` is the fast path.
+
+``torch.autocast`` on this CPU spends more time around the matmuls than in them at the
+planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
+run in fp32 behind two casts each, the Q members go through per-call weight casts). This
+module keeps a **bf16 snapshot** of the weights instead, refreshed only when a parameter has
+changed (``Tensor._version``; an optimiser step or ``load_state_dict`` bumps it), and evaluates
+the networks with the same layer sequence as :func:`~lecrop_torchrl.world_model.networks.make_mlp`
+(Linear → LayerNorm → Mish, LayerNorm + SimNorm on latent heads) with:
+
+* matmuls in bf16 (AMX / AVX-512-BF16), LayerNorm, Mish, SimNorm and all decoding in fp32;
+* the first layer of a ``(z, a)`` network split as ``W_z z + W_a a + b``: in the first imagined
+  step all samples of an env share ``z``, so ``W_z z`` is one row per env instead of one per sample;
+* dynamics and reward (same input) in one matmul per step;
+* the two sampled Q members' first layers in one matmul and their later layers in one ``baddbmm``.
+
+The fp32 path of :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` stays the reference;
+``recipes/bench_agent.py`` states how far bf16 moves the chosen actions.
+"""
+
+from __future__ import annotations
+
+import re
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..world_model.agent import TdMpc2Agent
+from ..world_model.math import SimNorm, two_hot_decode
+from ..world_model.networks import FastMish
+
+__all__ = ["Bf16Networks", "Fp32Networks"]
+
+_MISH = FastMish()
+
+
+def _norm_act(h: torch.Tensor, ln: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    """LayerNorm + Mish in fp32 on a bf16 pre-activation; bf16 out for the next matmul."""
+    return _MISH(F.layer_norm(h.float(), h.shape[-1:], ln[0], ln[1])).to(torch.bfloat16)
+
+
+class _Mlp:
+    """Layers of one ``make_mlp`` network: ``linears`` [(W bf16, b bf16)], ``norms`` [(w, b) fp32]."""
+
+    def __init__(self, net: nn.Sequential) -> None:
+        layers = [m for m in net if not isinstance(m, nn.Dropout)]  # dropout: the identity when planning
+        kinds = "".join({nn.Linear: "L", nn.LayerNorm: "N", FastMish: "M", SimNorm: "S"}.get(type(m), "?")
+                        for m in layers)
+        if not re.fullmatch(r"L(NML)*(NS)?", kinds):
+            raise TypeError(f"bf16 planner networks: unexpected layer layout {kinds!r} (make_mlp's is "
+                            f"'L(NML)*(NS)?': Linear, LayerNorm, FastMish, SimNorm) in {net}")
+        linears = [m for m in layers if isinstance(m, nn.Linear)]
+        norms = [m for m in layers if isinstance(m, nn.LayerNorm)]
+        self.simnorm_dim = layers[-1].dim if kinds.endswith("S") else None
+        self.linears = [(m.weight.detach().to(torch.bfloat16), m.bias.detach().to(torch.bfloat16)) for m in linears]
+        self.norms = [(m.weight.detach().float(), m.bias.detach().float()) for m in norms]
+
+    def rest(self, h: torch.Tensor) -> torch.Tensor:
+        """Everything after the first linear's output ``h`` (bf16); fp32 out."""
+        for (w, b), ln in zip(self.linears[1:], self.norms):
+            h = F.linear(_norm_act(h, ln), w, b)
+        h = h.float()
+        if self.simnorm_dim is not None:
+            h = F.layer_norm(h, h.shape[-1:], *self.norms[-1])
+            g = h.reshape(*h.shape[:-1], -1, self.simnorm_dim).transpose(-1, -2).contiguous()
+            h = torch.softmax(g, dim=-2).transpose(-1, -2).reshape(h.shape)
+        return h
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        return self.rest(F.linear(x.to(torch.bfloat16), *self.linears[0]))
+
+
+class Bf16Networks:
+    """bf16 snapshot of an agent's h, d, r, c, π and Q ensemble, evaluated as the planner needs.
+
+    Call :meth:`refresh` before planning: it re-snapshots only when a parameter changed.
+    """
+
+    def __init__(self, agent: TdMpc2Agent) -> None:
+        self.agent = agent
+        q = agent.q_ensemble
+        self.vmin, self.vmax, self.num_bins = q.vmin, q.vmax, q.num_bins
+        self.latent_dim = agent.cfg.latent_dim
+        self._versions: tuple[int, ...] | None = None
+        self.refresh()
+
+    def _tensors(self) -> list[torch.Tensor]:
+        return list(self.agent.parameters()) + list(self.agent.q_ensemble.q_params.values(True, True))
+
+    def refresh(self) -> None:
+        """Re-snapshot the weights if any parameter changed since the last snapshot."""
+        versions = tuple(t._version for t in self._tensors())
+        if versions == self._versions:
+            return
+        ag = self.agent
+        self.enc = _Mlp(ag.encoder) if isinstance(ag.encoder, nn.Sequential) else None
+        self.dyn = _Mlp(ag.world_model.dynamics.module)
+        self.rew = _Mlp(ag.world_model.reward_head.module)
+        self.pi_net = _Mlp(ag.policy_prior.module.network)
+        self.term = _Mlp(ag.termination.module) if ag.termination is not None else None
+        prior = ag.policy_prior.module
+        self.log_std_min, self.log_std_dif = float(prior.log_std_min), float(prior.log_std_dif)
+        # dynamics and reward share their input: one fused first layer
+        (wd, bd), (wr, br) = self.dyn.linears[0], self.rew.linears[0]
+        self.dyn_rew_w, self.dyn_rew_b, self.split = torch.cat([wd, wr]), torch.cat([bd, br]), wd.shape[0]
+        self.q = self._snapshot_q()
+        self._versions = versions
+
+    def _snapshot_q(self) -> list[tuple[str, torch.Tensor, torch.Tensor]]:
+        params = self.agent.q_ensemble.q_params.detach()
+        layers = []  # ("linear" | "norm", w, b) in layer order; dropout is the identity when planning
+        for key in sorted({k[0] for k in params.keys(True, True)}, key=int):
+            w, b = params[key, "weight"], params[key, "bias"]
+            kind = "linear" if w.dim() == 3 else "norm"
+            dtype = torch.bfloat16 if kind == "linear" else torch.float32
+            layers.append((kind, w.to(dtype), b.to(dtype)))
+        return layers
+
+    # ------------------------------------------------------------------ calls
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        """``h(obs)``: fp32 latent (the conv encoder, an option, runs in fp32)."""
+        if self.enc is None:
+            return self.agent.encoder(obs.float())
+        return self.enc(obs)
+
+    def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(d(z, a), r(z, a))``: next latent [..., L] and decoded reward [...] (fp32).
+
+        ``z`` may broadcast against ``a`` (one latent for all samples of an env).
+        """
+        L = self.latent_dim
+        zb, ab = z.to(torch.bfloat16), a.to(torch.bfloat16)
+        h = torch.addmm(self.dyn_rew_b, zb.reshape(-1, L), self.dyn_rew_w[:, :L].t()).view(*zb.shape[:-1], -1)
+        h = h + F.linear(ab, self.dyn_rew_w[:, L:])
+        z_next = self.dyn.rest(h[..., : self.split])
+        reward = two_hot_decode(self.rew.rest(h[..., self.split :]), self.vmin, self.vmax, self.num_bins)
+        return z_next, reward.squeeze(-1)
+
+    def ended(self, z: torch.Tensor) -> torch.Tensor:
+        """Termination head says "ended" (logit > 0), as float [...]; zeros without a head."""
+        if self.term is None:
+            return torch.zeros(z.shape[:-1])
+        return (self.term(z).squeeze(-1) > 0).float()
+
+    def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
+        """``π(z)``: a tanh-squashed Gaussian sample (or its mean), fp32 [..., A]."""
+        out = self.pi_net(z)
+        mean, raw_log_std = out.chunk(2, dim=-1)
+        if not sample:
+            return torch.tanh(mean)
+        log_std = self.log_std_min + 0.5 * self.log_std_dif * (torch.tanh(raw_log_std) + 1)
+        return torch.tanh(mean + torch.randn_like(mean) * log_std.exp())
+
+    def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """Mean of two random Q members' decoded values, fp32 [...]."""
+        idx = torch.randperm(len(self.q[0][1]))[:2]
+        shape = z.shape[:-1]
+        x = torch.cat([z, a], dim=-1).to(torch.bfloat16).reshape(-1, z.shape[-1] + a.shape[-1])
+        h = None
+        for kind, w, b in self.q:
+            w, b = w[idx], b[idx]
+            if kind == "norm":
+                h = _MISH(F.layer_norm(h.float(), h.shape[-1:]) * w[:, None] + b[:, None]).to(torch.bfloat16)
+            elif h is None:  # first linear, shared input: one matmul for both members
+                h = F.linear(x, w.reshape(-1, w.shape[-1]), b.reshape(-1)).view(len(x), 2, -1).transpose(0, 1)
+            else:
+                h = torch.baddbmm(b[:, None], h, w.transpose(1, 2))
+        values = two_hot_decode(h.float(), self.vmin, self.vmax, self.num_bins)  # [2, R, 1]
+        return values.mean(0).view(shape)
+
+
+class Fp32Networks:
+    """The planner's network calls on the agent's own fp32 modules (the reference path)."""
+
+    def __init__(self, agent: TdMpc2Agent) -> None:
+        self.agent = agent
+        q = agent.q_ensemble
+        self.vmin, self.vmax, self.num_bins = q.vmin, q.vmax, q.num_bins
+        self._dyn = agent.world_model.dynamics.module
+        self._rew = agent.world_model.reward_head.module
+        self._pi = agent.policy_prior.module
+        self._term = agent.termination.module if agent.termination is not None else None
+
+    def refresh(self) -> None:
+        """Nothing to refresh: the modules are used live."""
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.agent.encoder(obs.float())
+
+    def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        za = torch.cat([z.expand(*a.shape[:-1], z.shape[-1]), a], dim=-1)
+        reward = two_hot_decode(self._rew(za), self.vmin, self.vmax, self.num_bins)
+        return self._dyn(za), reward.squeeze(-1)
+
+    def ended(self, z: torch.Tensor) -> torch.Tensor:
+        if self._term is None:
+            return torch.zeros(z.shape[:-1])
+        return (self._term(z).squeeze(-1) > 0).float()
+
+    def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
+        action, mean = self._pi(z)[:2]
+        return action if sample else mean
+
+    def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        return self.agent.q_ensemble.reduce_values(z, a, reduction="avg", source="detached").squeeze(-1)

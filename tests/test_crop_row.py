@@ -186,6 +186,22 @@ def test_terrain_is_physical_robot_and_plants_stand_on_it():
     np.testing.assert_allclose(base, ground, atol=1e-9)
 
 
+def test_body_stays_level_when_driving_off_on_flat_ground():
+    """The casters hold the body: a full-speed start from rest pitches it by a few degrees, not the 13 deg
+    that soft, unloaded caster springs allowed (the wheel torque's reaction tipped the camera)."""
+    from lecrop_torchrl.envs.crop_row import make_environment
+
+    env = make_environment(TASKS / "train_cylinders.yaml", seed=0)
+    env.reset()
+    pitch = []
+    for _ in range(45):  # 2.25 s, before the random start heading brings a row within reach
+        env.step(np.array([1.0, 0.0]))
+        pitch.append(np.degrees(env.physics.roll_pitch()[1]))
+    assert np.abs(pitch).max() < 8.0  # (unloaded 400 N/m springs: 13 deg)
+    assert np.abs(pitch[30:]).max() < 1.0  # cruising: level, the pitch mode damped
+    assert env.physics.body_velocity()[0] > 0.85  # and it does drive off
+
+
 def test_reverse_direction_frames():
     env = make_env(TASKS / "gap_row.yaml", perception="none", direction=-1)
     td = env.reset()

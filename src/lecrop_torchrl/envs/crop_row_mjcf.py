@@ -54,7 +54,10 @@ class RobotSpec:
     wheel_width: float = 0.05
     caster_x: float = 0.2
     caster_radius: float = 0.04
-    caster_stiffness: float = 400.0  # N/m, the casters' vertical springs
+    caster_stiffness: float = 2000.0  # N/m, the casters' vertical springs
+    caster_preload: float = 0.01  # m the springs' rest lengths reach below the ground: they press the casters down
+    caster_travel: float = 0.04  # m a caster can rise (the slide's upper stop)
+    caster_damping: float = 40.0  # N s/m
     wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
     wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
     camera: CameraModel = CameraModel()
@@ -133,12 +136,13 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
       </body>""")
     for name, cx in (("front", r.caster_x), ("rear", -r.caster_x)):
         # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body, on a
-        # sprung vertical slide: rigid casters 0.2 m from the axle high-centred the body on bumpy ground (the
-        # wheels spun in the air in a dip); sprung, they carry at most ~13 % of the weight over +-4 cm.
+        # sprung, preloaded vertical slide: rigid casters 0.2 m from the axle high-centred the body on bumpy
+        # ground (the wheels spun in the air in a dip); soft unloaded springs let the wheels' torque reaction tip
+        # the body by 13 deg (docs/design.md has the grid behind these springs).
         wheels.append(f"""
       <body name="caster_{name}" pos="{cx} 0 {r.caster_radius - r.body_z + 0.008}">
-        <joint name="caster_{name}" type="slide" axis="0 0 1" range="-0.02 0.06" stiffness="{r.caster_stiffness}"
-               damping="8"/>
+        <joint name="caster_{name}" type="slide" axis="0 0 1" range="-0.02 {r.caster_travel}"
+               stiffness="{r.caster_stiffness}" springref="{-r.caster_preload}" damping="{r.caster_damping}"/>
         <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" mass="0.2" condim="1" group="2"
               contype="{WHEEL}" conaffinity="{GROUND}" material="tyre"/>
       </body>""")

@@ -43,13 +43,8 @@ __all__ = ["Bf16Networks", "Fp32Networks"]
 _MISH = FastMish()
 
 
-def _norm_act(h: torch.Tensor, ln: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-    """LayerNorm + Mish in fp32 on a bf16 pre-activation; bf16 out for the next matmul."""
-    return _MISH(F.layer_norm(h.float(), h.shape[-1:], ln[0], ln[1])).to(torch.bfloat16)
-
-
 class _Mlp:
-    """Layers of one ``make_mlp`` network: ``linears`` [(W bf16, b bf16)], ``norms`` [(w, b) fp32]."""
+    """One ``make_mlp`` network: ``linears`` [(W bf16, b bf16)] snapshots; its fp32 LayerNorms and SimNorm live."""
 
     def __init__(self, net: nn.Sequential) -> None:
         layers = [m for m in net if not isinstance(m, nn.Dropout)]  # dropout: the identity when planning
@@ -58,22 +53,17 @@ class _Mlp:
         if not re.fullmatch(r"L(NML)*(NS)?", kinds):
             raise TypeError(f"bf16 planner networks: unexpected layer layout {kinds!r} (make_mlp's is "
                             f"'L(NML)*(NS)?': Linear, LayerNorm, FastMish, SimNorm) in {net}")
-        linears = [m for m in layers if isinstance(m, nn.Linear)]
-        norms = [m for m in layers if isinstance(m, nn.LayerNorm)]
-        self.simnorm_dim = layers[-1].dim if kinds.endswith("S") else None
-        self.linears = [(m.weight.detach().to(torch.bfloat16), m.bias.detach().to(torch.bfloat16)) for m in linears]
-        self.norms = [(m.weight.detach().float(), m.bias.detach().float()) for m in norms]
+        self.linears = [(m.weight.detach().to(torch.bfloat16), m.bias.detach().to(torch.bfloat16))
+                        for m in layers if isinstance(m, nn.Linear)]
+        self.norms = [m for m in layers if isinstance(m, nn.LayerNorm)]
+        self.simnorm = layers[-1] if kinds.endswith("S") else None
 
     def rest(self, h: torch.Tensor) -> torch.Tensor:
         """Everything after the first linear's output ``h`` (bf16); fp32 out."""
         for (w, b), ln in zip(self.linears[1:], self.norms):
-            h = F.linear(_norm_act(h, ln), w, b)
+            h = F.linear(_MISH(ln(h.float())).to(torch.bfloat16), w, b)
         h = h.float()
-        if self.simnorm_dim is not None:
-            h = F.layer_norm(h, h.shape[-1:], *self.norms[-1])
-            g = h.reshape(*h.shape[:-1], -1, self.simnorm_dim).transpose(-1, -2).contiguous()
-            h = torch.softmax(g, dim=-2).transpose(-1, -2).reshape(h.shape)
-        return h
+        return h if self.simnorm is None else self.simnorm(self.norms[-1](h))
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         return self.rest(F.linear(x.to(torch.bfloat16), *self.linears[0]))
@@ -169,6 +159,7 @@ class Bf16Networks:
         for kind, w, b in self.q:
             w, b = w[idx], b[idx]
             if kind == "norm":
+                # per-member LayerNorm affine on the [2, R, width] block (eps: nn.LayerNorm's default, as make_mlp)
                 h = _MISH(F.layer_norm(h.float(), h.shape[-1:]) * w[:, None] + b[:, None]).to(torch.bfloat16)
             elif h is None:  # first linear, shared input: one matmul for both members
                 h = F.linear(x, w.reshape(-1, w.shape[-1]), b.reshape(-1)).view(len(x), 2, -1).transpose(0, 1)

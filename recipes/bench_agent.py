@@ -167,13 +167,14 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
             out = planner(TensorDict({"observation": obs}, [len(obs)]))
         return out["action"], out["next", "_tdmpc2_prev_mean"][:, 0]
 
-    d_bf16, d_seed, m_bf16, m_seed = [], [], [], []
+    d_bf16, d_seed, d_cross, m_bf16, m_seed = [], [], [], [], []
     for s in range(opts["equiv_seeds"]):
         a32, m32 = act(fp32, s)
         a16, m16 = act(bf16, s)
         a32b, m32b = act(fp32, s + 1000)
         d_bf16.append((a16 - a32).abs().mean().item())
         d_seed.append((a32b - a32).abs().mean().item())
+        d_cross.append((a16 - a32b).abs().mean().item())
         m_bf16.append((m16 - m32).abs().mean().item())
         m_seed.append((m32b - m32).abs().mean().item())
     res = {
@@ -182,6 +183,8 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         "seeds": opts["equiv_seeds"],
         "action_mean_abs_diff_bf16_vs_fp32": statistics.mean(d_bf16),
         "action_mean_abs_diff_fp32_reseeded": statistics.mean(d_seed),
+        # bf16 against the re-seeded fp32 run: equal to the line above when bf16 only re-draws the MPPI noise
+        "action_mean_abs_diff_bf16_vs_fp32_reseeded": statistics.mean(d_cross),
         "plan_mean_abs_diff_bf16_vs_fp32": statistics.mean(m_bf16),
         "plan_mean_abs_diff_fp32_reseeded": statistics.mean(m_seed),
     }
@@ -262,7 +265,8 @@ def format_table(fig: dict[str, Any]) -> str:
                      f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
     e = fig["equivalence"]
     lines.append(f"bf16 vs fp32 actions: mean |Δa| {e['action_mean_abs_diff_bf16_vs_fp32']:.4f} vs fp32 re-seed "
-                 f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']})")
+                 f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']}); "
+                 f"bf16 vs the re-seeded fp32: {e['action_mean_abs_diff_bf16_vs_fp32_reseeded']:.4f}")
     return "\n".join(lines)
 
 

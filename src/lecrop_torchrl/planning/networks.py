@@ -138,7 +138,7 @@ class Bf16Networks:
     def ended(self, z: torch.Tensor) -> torch.Tensor:
         """Termination head says "ended" (logit > 0), as float [...]; zeros without a head."""
         if self.term is None:
-            return torch.zeros(z.shape[:-1])
+            return torch.zeros(z.shape[:-1], device=z.device)
         return (self.term(z).squeeze(-1) > 0).float()
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
@@ -194,7 +194,7 @@ class Fp32Networks:
 
     def ended(self, z: torch.Tensor) -> torch.Tensor:
         if self._term is None:
-            return torch.zeros(z.shape[:-1])
+            return torch.zeros(z.shape[:-1], device=z.device)
         return (self._term(z).squeeze(-1) > 0).float()
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:

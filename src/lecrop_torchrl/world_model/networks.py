@@ -24,8 +24,8 @@ class FastMish(nn.Module):
 
     The same function as ``nn.Mish`` (``tanh(log(1 + eˣ)) = ((1 + eˣ)² − 1) / ((1 + eˣ)² + 1)``; max abs
     difference ~1e-6 in fp32). Inference (planning) takes the ``exp`` form in place: ``aten::mish`` and
-    ``aten::softplus`` are slow forward kernels on this CPU build (profiled: ~3× this form on a [272, 512]
-    block, and Mish was a third of a planning call). With autograd it calls ``aten::mish``, whose fused
+    ``aten::softplus`` are slow forward kernels on this CPU build (measured: ~3× this form on a [272, 512]
+    block). With autograd it calls ``aten::mish``, whose fused
     backward beats autograd through the ``exp`` form (10 vs 20 ms forward + backward on the update's
     [5, 256, 3, 512] Q activations, measured interleaved). ``x`` is clamped at 20 inside the exponential
     (``n / (n + 2)`` is 1 in fp32 there), so nothing overflows.

@@ -99,7 +99,6 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         self.mode = mode
         self.prior_coef = float(cfg.prior_coef)
         self.expose_plan = expose_plan
-        self.bf16 = bf16
         if expose_plan:
             self.out_keys = self.out_keys + list(PLAN_KEYS.values())
         #: the network calls of the inner loop: the modules themselves, or their bf16 snapshot

@@ -33,6 +33,7 @@ import re
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torchrl.modules.models.tdmpc2 import log_std  # the bounded log-std π's TorchRL head uses
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.math import SimNorm, two_hot_decode
@@ -147,8 +148,8 @@ class Bf16Networks:
         mean, raw_log_std = out.chunk(2, dim=-1)
         if not sample:
             return torch.tanh(mean)
-        log_std = self.log_std_min + 0.5 * self.log_std_dif * (torch.tanh(raw_log_std) + 1)
-        return torch.tanh(mean + torch.randn_like(mean) * log_std.exp())
+        std = log_std(raw_log_std, self.log_std_min, self.log_std_dif).exp()
+        return torch.tanh(mean + torch.randn_like(mean) * std)
 
     def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Mean of two random Q members' decoded values, fp32 [...]."""

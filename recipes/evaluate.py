@@ -9,13 +9,13 @@ Writes ``<out_dir>/report.md``, ``metrics.json``, CSV tables and PNG figures (se
 every collision; ``all`` is field + harvested + gap (+ their failure modes).
 
 Every finished run is written at once to ``<out_dir>/runs/`` (one JSON each); running the same command
-again after an interruption re-uses them (``resume=false`` starts over; new weights under
-``checkpoints/`` discard them automatically).
+again after an interruption re-uses them (``resume=false`` starts over). A run is re-used only for the
+same weights (backbone, agent) as it read: new agent weights re-run the LeCropFollow runs and keep the
+baselines'; ``report.md`` names the commits that ran the runs.
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from pathlib import Path
@@ -27,37 +27,21 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from provenance import git_commit  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario  # noqa: E402
-from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, jobs_for, run_jobs  # noqa: E402
+from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, cached_commits, jobs_for, run_jobs  # noqa: E402
 from lecrop_torchrl.evaluation.report import write_outputs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
 
 
-def weights_fingerprint(agent: str | None = None) -> str:
-    """sha256 over the shipped weights (``checkpoints/**/*.pt``) and ``agent`` if given: cached runs are
-    only valid for these."""
-    h = hashlib.sha256()
-    paths = sorted((ROOT / "checkpoints").rglob("*.pt")) + ([Path(agent).resolve()] if agent else [])
-    for path in paths:
-        h.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def run_cache(cache: Path, *, resume: bool, agent: str | None = None) -> Path:
-    """``cache`` holding each finished run; emptied unless ``resume`` and written for the same weights."""
-    stamp = cache / "weights.sha256"
-    fingerprint = weights_fingerprint(agent)
-    old = stamp.read_text().strip() if stamp.exists() else None
-    stale = list(cache.glob("*.json")) if (not resume or old != fingerprint) else []
+def run_cache(cache: Path, *, resume: bool) -> Path:
+    """``cache`` holding each finished run (keyed by job and the weights it reads); emptied unless ``resume``."""
+    stale = [] if resume else list(cache.glob("*.json"))
     if stale:
-        why = "resume=false" if not resume else f"the weights changed ({old} -> {fingerprint})"
-        print(f"evaluate: discarding {len(stale)} cached runs in {cache}: {why}")
+        print(f"evaluate: resume=false: discarding {len(stale)} cached runs in {cache}")
         for p in stale:
             p.unlink()
     cache.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(fingerprint + "\n")
     return cache
 
 
@@ -78,14 +62,16 @@ def evaluate(cfg: DictConfig) -> dict:
                          max_steps=int(cfg.max_steps_per_run), agent=agent)
     commit = git_commit(short=True)  # the code that runs the jobs, read before a long run's later commits
     t0 = time.time()
+    cache = run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume))
     records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address,
-                       cache_dir=run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume), agent=agent))
+                       cache_dir=cache, commit=commit)
     gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
     timed = [r["compute_s"] for r in records if "compute_s" in r]
     meta = {"commit": commit, "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
             "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg),
-            "compute_s": {"runs_timed": len(timed), "sum": round(sum(timed), 1)}}
+            "compute_s": {"runs_timed": len(timed), "sum": round(sum(timed), 1)},
+            "run_commits": cached_commits(cache, jobs)}
     metrics = write_outputs(records, cfg.out_dir, meta=meta, gap=gap if "gap" in experiments else None)
     print(f"{len(records)} runs in {meta['wall_s'] / 60:.1f} min; wrote {Path(cfg.out_dir) / 'report.md'}")
     return metrics

@@ -31,8 +31,25 @@ def test_agent_option_reaches_only_the_lecropfollow_jobs_and_the_cache_key():
 
     jobs = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp", "lecropfollow_h1"], agent="x/best.pt")
     assert [j.agent for j in jobs] == [None, "x/best.pt"]
-    assert "agent" not in ex._job_key(jobs[0])  # keys of runs cached before the option existed stay valid
+    assert "agent" not in ex._job_key(jobs[0])
     assert ex._job_key(jobs[1])["agent"] == "x/best.pt"
+
+
+def test_cache_key_follows_only_the_weights_a_job_reads(tmp_path):
+    """A new agent changes the LeCropFollow jobs' keys and not CF++'s (backbone) or CROW's (no weights)."""
+    import lecrop_torchrl.evaluation.experiments as ex
+
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    a.write_bytes(b"one")
+    b.write_bytes(b"two")
+    keys = {}
+    for agent in (a, b):
+        jobs = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp", "crow", "lecropfollow"], agent=str(agent))
+        keys[agent] = [ex._job_key(j)["weights"] for j in jobs]
+        assert [p.name for p in ex.job_weights(jobs[2])][-1] == agent.name
+    (cfpp_a, crow_a, lcf_a), (cfpp_b, crow_b, lcf_b) = keys[a], keys[b]
+    assert cfpp_a == cfpp_b and crow_a == crow_b and lcf_a != lcf_b
+    assert ex.job_weights(jobs[1]) == [] and cfpp_a != crow_a
 
 
 def _strip(records):
@@ -64,6 +81,9 @@ def test_finished_runs_are_cached_and_reused(tmp_path, monkeypatch):
     calls.clear()
     again = run_jobs(changed, backend="serial", cache_dir=tmp_path)
     assert calls == [1, 2] and again == first
+    assert ex.cached_commits(tmp_path, jobs) == {"unknown": 3}  # stored without a commit
+    run_jobs(jobs[:1], backend="serial", cache_dir=tmp_path / "c", commit="abc")
+    assert ex.cached_commits(tmp_path / "c", jobs) == {"abc": 1}
 
 
 def test_aggregate_and_outputs(tmp_path):

@@ -13,6 +13,8 @@ built (the backbone and the agent load once per worker, not once per run).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import os
 import time
@@ -22,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EXPERIMENTS", "Job", "jobs_for", "run_job", "run_jobs"]
+__all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_weights", "jobs_for", "run_job", "run_jobs"]
 
 #: experiment -> (scenario file, methods, runs key); ``failures`` re-uses the field and gap runs.
 EXPERIMENTS = {
@@ -122,10 +124,34 @@ def _job_file(cache_dir: Path, job: Job) -> Path:
     return cache_dir / f"{job.experiment}-{job.method}-{job.index:02d}-s{job.seed}.json"
 
 
+def job_weights(job: Job) -> list[Path]:
+    """The weight files ``job`` reads: the backbone's for backbone perception, the agent's for LeCropFollow."""
+    from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+    from lecrop_torchrl.evaluation.methods import METHODS
+    from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT
+
+    files = sorted(BACKBONE_DIR.glob("*.pt")) if (job.perception or METHODS[job.method].perception) == "backbone" else []
+    if job.method.startswith("lecropfollow"):
+        files.append(Path(job.agent) if job.agent else DEFAULT_CHECKPOINT)
+    return files
+
+
+@functools.lru_cache(maxsize=None)
+def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
 def _job_key(job: Job) -> dict[str, Any]:
+    """The job's fields and a digest of the weights it reads: a run is re-used only for the same weights, so a
+    new agent re-runs the LeCropFollow jobs and keeps the baselines' runs."""
     key = dataclasses.asdict(job)
     if key["agent"] is None:
-        del key["agent"]  # the shipped agent: the key runs cached before the field existed were stored under
+        del key["agent"]  # the shipped agent
+    h = hashlib.sha256()
+    for f in job_weights(job):
+        st = f.stat() if f.is_file() else None
+        h.update(f.name.encode() + (_file_sha256(f.resolve(), st.st_mtime_ns, st.st_size) if st else "missing").encode())
+    key["weights"] = h.hexdigest()[:16]
     return json.loads(json.dumps(key))  # tuples -> lists, as read back from JSON
 
 
@@ -141,22 +167,36 @@ def _cached(cache_dir: Path | None, job: Job) -> dict[str, Any] | None:
     return stored["record"] if stored.get("job") == _job_key(job) else None
 
 
-def _store(cache_dir: Path | None, job: Job, record: dict[str, Any]) -> None:
+def _store(cache_dir: Path | None, job: Job, record: dict[str, Any], commit: str | None) -> None:
     if cache_dir is None:
         return
     path = _job_file(cache_dir, job)
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps({"job": _job_key(job), "record": record}))
+    tmp.write_text(json.dumps({"job": _job_key(job), "record": record, "commit": commit}))
     os.replace(tmp, path)
 
 
+def cached_commits(cache_dir: str | os.PathLike, jobs: list[Job]) -> dict[str, int]:
+    """How many of ``jobs``' cached runs each commit ran (``"unknown"`` for runs stored without one)."""
+    counts: dict[str, int] = {}
+    for job in jobs:
+        try:
+            commit = json.loads(_job_file(Path(cache_dir), job).read_text()).get("commit") or "unknown"
+        except (OSError, ValueError):
+            continue
+        counts[commit] = counts.get(commit, 0) + 1
+    return counts
+
+
 def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
-             ray_address: str | None = None, cache_dir: str | os.PathLike | None = None) -> list[dict[str, Any]]:
+             ray_address: str | None = None, cache_dir: str | os.PathLike | None = None,
+             commit: str | None = None) -> list[dict[str, Any]]:
     """Run ``jobs`` on ``backend``; results come back in job order.
 
-    With ``cache_dir`` every finished run is written there at once (one JSON per job, atomically), and a
-    job whose record is already there (same job fields) is not run again: an interrupted evaluation
-    resumes where it stopped. The caller keeps the cache consistent with the weights it evaluates.
+    With ``cache_dir`` every finished run is written there at once (one JSON per job, atomically, with
+    ``commit``, the code that ran it), and a job whose record is already there (same job fields, same
+    weights: :func:`_job_key`) is not run again: an interrupted evaluation resumes where it stopped, and
+    new agent weights re-run only the jobs that read them. :func:`cached_commits` says which code ran them.
     """
     if backend not in ("serial", "process", "ray"):
         raise ValueError(f"backend={backend!r}: expected serial, process or ray")
@@ -172,7 +212,7 @@ def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
 
     def finish(i: int, record: dict[str, Any]) -> None:
         results[i] = record
-        _store(cache, jobs[i], record)
+        _store(cache, jobs[i], record, commit)
         bar.update(1)
 
     try:

@@ -215,6 +215,10 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
              f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, backend {meta.get('backend')}"
              f" x{meta.get('workers')}, wall-clock {meta.get('wall_s', 0) / 60:.1f} min on this machine.",
              f"Config: `{meta.get('config')}`", ""]
+    ran = meta.get("run_commits") or {}
+    if set(ran) - {meta.get("commit")}:
+        lines[-1:-1] = ["Runs re-used from the run cache were computed by other commits (runs per commit): "
+                        + ", ".join(f"`{c}` {n}" for c, n in sorted(ran.items(), key=lambda kv: -kv[1])) + ".", ""]
     compute = meta.get("compute_s")
     if compute and compute.get("runs_timed"):
         lines[-1:-1] = [f"Run compute time (each run's wall-clock in its worker, cached runs included where timed): "

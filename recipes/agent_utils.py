@@ -187,6 +187,18 @@ def evaluate(env: EnvBase, policy: Callable, *, max_steps: int) -> list[float]:
     return returns.tolist()
 
 
+def eval_env_factory(cfg: dict[str, Any], factory: Callable[[int], EnvBase]) -> Callable[[int], EnvBase]:
+    """``seed -> env`` of the periodic evaluation: ``factory`` itself, or for crop_row the training scenario
+    with ``cfg.eval_overrides`` (scenario fields, e.g. the field's terrain) on top of ``cfg.env.overrides``."""
+    extra = dict(cfg.get("eval_overrides") or {})
+    if not extra:
+        return factory
+    if cfg["env"]["name"] != "crop_row":
+        raise ValueError(f"eval_overrides={extra}: only env=crop_row evaluates in a changed scenario")
+    env_cfg = {**cfg["env"], "overrides": {**(cfg["env"].get("overrides") or {}), **extra}}
+    return lambda seed: make_crop_row_env(env_cfg, seed=seed)
+
+
 def make_eval_env(factory: Callable[[int], EnvBase], n: int, seed: int, primer: Callable[[], Any]) -> EnvBase:
     """``n`` envs stepped together (one batched planner call per step)."""
     env = SerialEnv(n, [(lambda i=i: factory(seed + i)) for i in range(n)])

@@ -7,7 +7,13 @@
    followed, the termination head's ``p(ended)`` of the predicted next latent (episodic agents), the
    lateral offset, the heading error and the steering command. A value that does not fall as the robot
    drifts towards the lane edge is a value that has not learned the danger.
-2. Drives ``probe_episodes`` episodes with smoothed random steering and fits a ridge probe from the latent
+2. The steering law of those episodes: a least-squares fit of the steering command on the heading error
+   and the lateral offset the agent saw (``ω ≈ k_h·heading + k_o·offset + b``, R²), and how many steps it
+   drove. An agent that keeps the lane has negative gains on both; one with ``k_o ≈ 0`` only damps the
+   heading and drifts across the lane. Both gains were what set the shipped agent apart from retrains that
+   scored as well in the training-world evaluation but collided 5-20x as often in the field
+   (``docs/lecropfollow.md``, session 8).
+3. Drives ``probe_episodes`` episodes with smoothed random steering and fits a ridge probe from the latent
    ``h(o)`` to the heading error (R² on a held-out third), beside the same probe on a random projection of
    the raw observation: whether the latent carries what steering needs.
 """
@@ -34,6 +40,7 @@ def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: flo
     td, rows = env.reset(), []
     policy.reset()
     for _ in range(max_steps):
+        seen = float(td["info", "offset"]), float(td["info", "heading_error"])  # the state the command answers
         td = policy(td)
         z, a = td["planner", "latent"].reshape(1, -1), td["action"].reshape(1, -1).float()
         p_end = float("nan")
@@ -45,7 +52,8 @@ def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: flo
         nxt = td["next"]
         rows.append({"q": float(td["planner", "pred_value"]), "reward": float(nxt["reward"]), "p_end": p_end,
                      "offset": float(nxt["info", "offset"]), "heading": float(nxt["info", "heading_error"]),
-                     "omega_cmd": float(td["action"].reshape(-1)[1]), "terminated": bool(nxt["terminated"])})
+                     "omega_cmd": float(td["action"].reshape(-1)[1]), "terminated": bool(nxt["terminated"]),
+                     "seen_offset": seen[0], "seen_heading": seen[1]})
         if bool(nxt["done"]):
             break
         td = step_mdp(td)
@@ -54,6 +62,15 @@ def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: flo
         ret = row["reward"] + discount * ret * (0.0 if row["terminated"] else 1.0)
         row["return"] = ret
     return rows
+
+
+def steering_law(rows: list[dict[str, float]]) -> tuple[float, float, float, float]:
+    """Least-squares ``ω_cmd ≈ k_h·heading + k_o·offset + b`` over ``rows``: ``(k_h, k_o, b, R²)``."""
+    x = np.array([[r["seen_heading"], r["seen_offset"], 1.0] for r in rows])
+    y = np.array([r["omega_cmd"] for r in rows])
+    coef = np.linalg.lstsq(x, y, rcond=None)[0]
+    r2 = 1 - np.var(y - x @ coef) / np.var(y) if np.var(y) > 1e-12 else float("nan")
+    return float(coef[0]), float(coef[1]), float(coef[2]), float(r2)
 
 
 def ridge_r2(x: np.ndarray, y: np.ndarray, lam: float = 1e-2) -> float:
@@ -99,9 +116,11 @@ def main(cfg: DictConfig) -> None:
     torch.manual_seed(int(cfg.seed))
     policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT)
     discount = float(policy.agent.cfg.discount)
+    driven = []
     for k in range(int(cfg.episodes)):
         env = make_env(cfg.scenario, perception=cfg.perception, seed=int(cfg.seed) + k, max_steps=int(cfg.max_steps))
         rows = value_rollout(policy, env, int(cfg.max_steps), discount)
+        driven += rows
         env.close()
         end = "collision" if rows[-1]["terminated"] else "no collision"
         print(f"episode {k}: {len(rows)} steps, {end}")
@@ -114,6 +133,10 @@ def main(cfg: DictConfig) -> None:
         q, ret = np.array([r["q"] for r in rows]), np.array([r["return"] for r in rows])
         corr = float(np.corrcoef(q, ret)[0, 1]) if q.std() > 1e-9 and ret.std() > 1e-9 else float("nan")
         print(f"  Q spread {q.std():.3f} (return spread {ret.std():.2f}); corr(Q, return) = {corr:.2f}")
+    k_h, k_o, b, r2 = steering_law(driven)
+    ends = sum(r["terminated"] for r in driven)
+    print(f"steering law over {len(driven)} steps ({ends} collisions in {cfg.episodes} episodes): "
+          f"omega = {k_h:+.2f}*heading {k_o:+.2f}*offset {b:+.2f}  (R² {r2:.2f}; rad, m)")
     if int(cfg.probe_episodes):
         r2_latent, r2_random, n = probe(policy, cfg)
         print(f"heading-error probe on {n} states: R² {r2_latent:.2f} from h(o), {r2_random:.2f} from a random "

@@ -36,7 +36,15 @@ import torch
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (crop_row with perception=backbone)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from agent_utils import DriftingSeedEnv, EpisodeWriter, env_factory, evaluate, make_buffer, make_eval_env  # noqa: E402
+from agent_utils import (  # noqa: E402
+    DriftingSeedEnv,
+    EpisodeWriter,
+    env_factory,
+    eval_env_factory,
+    evaluate,
+    make_buffer,
+    make_eval_env,
+)
 from torchrl.collectors import Collector  # noqa: E402
 from torchrl.envs import EnvBase, TransformedEnv  # noqa: E402
 
@@ -99,6 +107,7 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
     ckpt_path = out / "checkpoint.pt"
     agent_cfg = AgentConfig.from_dict(cfg["agent"], where="agent config")
     factory = make_env or env_factory(cfg)
+    eval_factory = eval_env_factory(cfg, factory)
     repeat = int(cfg["env"].get("action_repeat", 1))
     total_agent_steps = int(cfg["steps"])
     eval_every = max(1, int(cfg["eval_every"]))
@@ -188,7 +197,8 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         if step % eval_every and step != total_agent_steps:
             return
         if eval_env is None:
-            eval_env = make_eval_env(factory, int(cfg["eval_episodes"]), seed + 10_000, eval_planner.make_tensordict_primer)
+            eval_env = make_eval_env(eval_factory, int(cfg["eval_episodes"]), seed + 10_000,
+                                     eval_planner.make_tensordict_primer)
         returns = torch.tensor(evaluate(eval_env, eval_planner, max_steps=max_eval_steps))
         row = {
             "step": step,
@@ -206,7 +216,8 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         logger.log_scalar("eval/return", row["return_mean"], step=step)
         fresh = [e["return_mean"] for e in evals if e["step"] > started_at]
         if cfg.get("keep_best", False) and fresh and row["return_mean"] >= max(fresh):
-            # model selection on the training world's own evaluation (never on a test scenario)
+            # model selection on the training world's own evaluation, or on the validation world that
+            # eval_overrides makes of it (never on a test scenario)
             save_checkpoint(out / "best.pt", agent, None, counters=counters,
                             extra={"evals": evals, "config": cfg, "wall_s": prior_wall_s + time.time() - t0})
         if bar is not None:

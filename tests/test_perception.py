@@ -98,7 +98,12 @@ def test_calibration_recovers_a_known_surrogate():
     bring every condition's median entropy and keypoint error close to it (within 30 %; the recipe's four
     rounds and 600 evaluations aim at 25 %), starting from the defaults that are far off."""
     from lecrop_torchrl.perception.analytic import SurrogateParams
-    from lecrop_torchrl.perception.calibration import _log_ratios, calibrate, condition_stats, surrogate_heatmaps
+    from lecrop_torchrl.perception.calibration import (
+        _log_ratios,
+        calibrate,
+        condition_stats,
+        surrogate_heatmaps,
+    )
 
     data = _synthetic_frames(120)
     target = SurrogateParams(sigma_sharp=2.4, sigma_gain=0.5, jitter=1.0, vp_jitter=0.2, jitter_gain=1.0,

@@ -1,9 +1,11 @@
 """Recipes end to end with small settings: navigate (oracle), view_scenario."""
 
 import json
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import ROOT
 
@@ -103,6 +105,20 @@ def test_diagnose_agent_prints_value_against_return_and_the_probe():
                 cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "corr(Q, return)" in proc.stdout and "heading-error probe on" in proc.stdout
+    assert re.search(r"steering law over \d+ steps \(\d collisions in 1 episodes\): omega = [+-]", proc.stdout)
+
+
+def test_steering_law_recovers_a_known_feedback_law():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("diagnose_agent", ROOT / "recipes" / "diagnose_agent.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(0)
+    rows = [{"seen_heading": h, "seen_offset": o, "omega_cmd": -2.0 * h - 0.5 * o + 0.1}
+            for h, o in rng.normal(0, [0.2, 0.1], size=(50, 2))]
+    k_h, k_o, b, r2 = mod.steering_law(rows)
+    assert (k_h, k_o, b) == pytest.approx((-2.0, -0.5, 0.1)) and r2 == pytest.approx(1.0)
 
 
 def test_probe_termination_scores_the_agent_head_and_a_fresh_one():

@@ -199,6 +199,23 @@ def test_hydra_config_composes_for_both_envs():
     AgentConfig.from_dict(dict(crop.agent))
 
 
+def test_eval_overrides_change_only_the_evaluation_world():
+    """``eval_overrides`` builds the evaluation env from the training scenario with those fields replaced."""
+    from agent_utils import eval_env_factory
+
+    train = lambda seed: None  # noqa: E731 - the training factory is returned as it is without overrides
+    cfg = {"env": {"name": "crop_row", "scenario": "tasks/train_cylinders.yaml", "perception": "analytic",
+                   "overrides": {"row_length": 10.0}}, "eval_overrides": {}}
+    assert eval_env_factory(cfg, train) is train
+    cfg["eval_overrides"] = {"terrain": {"roughness": 0.01, "bump_height": 0.03}}
+    env = eval_env_factory(cfg, train)(0)
+    scenario = env.base_env.scenario
+    assert scenario.terrain["bump_height"] == 0.03 and scenario.row_length == 10.0 and scenario.stage == "cylinders"
+    env.close()
+    with pytest.raises(ValueError, match="eval_overrides"):
+        eval_env_factory({"env": {"name": "dmc"}, "eval_overrides": {"terrain": {}}}, train)
+
+
 def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
     """TD-MPC2 and TorchRL count env.step calls; the action repeat only scales the simulator steps."""
     cfg = config(tmp_path, steps=120, eval_every=60, stop_before_update=True)

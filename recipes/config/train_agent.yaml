@@ -11,6 +11,8 @@ steps: 20000                # env steps = env.step calls (TD-MPC2's and TorchRL'
 eval_every: 1000            # env steps
 eval_episodes: 5            # planned together in one batched planner call per step
 eval_max_steps: 1000        # env steps per eval episode at most
+eval_overrides: {}          # crop_row: scenario fields of the evaluation (and keep_best's) world only, e.g.
+                            # +eval_overrides.terrain={roughness:0.01,bump_height:0.03}: a validation world
 checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
 keep_best: false            # also write ${out}/best.pt at each eval that ties or beats this invocation's best so far
                             # (evals of steps it trained itself: a resumed run never re-selects the resumed weights)

@@ -96,7 +96,7 @@ class TileCuller:
     (near, far, left, right, top, bottom), so nothing in view is dropped; the planes are widened by 2 %.
     """
 
-    def __init__(self, physics: "Physics", camera: str, height: int, width: int) -> None:
+    def __init__(self, physics: Physics, camera: str, height: int, width: int) -> None:
         m = physics.model
         self.cam = m.name2id(camera, "camera")
         names = [m.id2name(i, "geom") or "" for i in range(m.ngeom)]
@@ -114,7 +114,7 @@ class TileCuller:
         self.near = float(m.vis.map.znear * m.stat.extent)
         self.far = float(m.vis.map.zfar * m.stat.extent)
 
-    def groups(self, physics: "Physics") -> tuple[np.ndarray, np.ndarray]:
+    def groups(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
         """Geom groups [T] of the fine and the far tiles for the camera's current pose (0 drawn, else hidden)."""
         pos, axes = physics.data.cam_xpos[self.cam], physics.data.cam_xmat[self.cam].reshape(3, 3)
         c = (self.corners - pos) @ axes  # camera frame: x right, y up, looking along -z
@@ -126,7 +126,7 @@ class TileCuller:
         near = np.hypot(gap[:, 0], gap[:, 1]) < FAR_TILE_DISTANCE
         return np.where(seen & near, 0, HIDDEN_GROUP), np.where(seen & ~near, 0, HIDDEN_GROUP)
 
-    def restore(self, physics: "Physics") -> None:
+    def restore(self, physics: Physics) -> None:
         """The whole ground in its fine version, as every other camera draws it."""
         physics.model.geom_group[self.fine] = 0
         physics.model.geom_group[self.coarse] = HIDDEN_GROUP

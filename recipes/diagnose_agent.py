@@ -10,9 +10,9 @@
 2. The steering law of those episodes: a least-squares fit of the steering command on the heading error
    and the lateral offset the agent saw (``ω ≈ k_h·heading + k_o·offset + b``, R²), and how many steps it
    drove. An agent that keeps the lane has negative gains on both; one with ``k_o ≈ 0`` only damps the
-   heading and drifts across the lane. Both gains were what set the shipped agent apart from retrains that
-   scored as well in the training-world evaluation but collided 5-20x as often in the field
-   (``docs/lecropfollow.md``, session 8).
+   heading and drifts across the lane. Both gains set the shipped agent apart from retrains that scored as
+   well in the training-world evaluation but collided 4.5-23 times per field run against its 0.5 on the
+   same first runs (``docs/lecropfollow.md``, session 8).
 3. Drives ``probe_episodes`` episodes with smoothed random steering and fits a ridge probe from the latent
    ``h(o)`` to the heading error (R² on a held-out third), beside the same probe on a random projection of
    the raw observation: whether the latent carries what steering needs.

@@ -137,10 +137,7 @@ class Bf16Networks:
         return z_next, reward.squeeze(-1)
 
     def ended(self, z: torch.Tensor) -> torch.Tensor:
-        """Termination head says "ended" (logit > 0), as float [...]; zeros without a head."""
-        if self.term is None:
-            return torch.zeros(z.shape[:-1], device=z.device)
-        return (self.term(z).squeeze(-1) > 0).float()
+        return _ended(self.term, z)
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
         """``π(z)``: a tanh-squashed Gaussian sample (or its mean), fp32 [..., A]."""
@@ -170,6 +167,13 @@ class Bf16Networks:
         return values.mean(0).view(shape)
 
 
+def _ended(head, z: torch.Tensor) -> torch.Tensor:
+    """The termination ``head`` says "ended" (logit > 0), as float [...]; zeros without a head."""
+    if head is None:
+        return torch.zeros(z.shape[:-1], device=z.device)
+    return (head(z).squeeze(-1) > 0).float()
+
+
 class Fp32Networks:
     """The planner's network calls on the agent's own fp32 modules (the reference path)."""
 
@@ -194,9 +198,7 @@ class Fp32Networks:
         return self._dyn(za), reward.squeeze(-1)
 
     def ended(self, z: torch.Tensor) -> torch.Tensor:
-        if self._term is None:
-            return torch.zeros(z.shape[:-1], device=z.device)
-        return (self._term(z).squeeze(-1) > 0).float()
+        return _ended(self._term, z)
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
         action, mean = self._pi(z)[:2]

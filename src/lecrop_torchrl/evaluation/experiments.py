@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_weights", "jobs_for", "run_job", "run_jobs"]
+__all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_perception", "job_weights", "jobs_for", "run_job", "run_jobs"]
 
 #: experiment -> (scenario file, methods, runs key); ``failures`` re-uses the field and gap runs.
 EXPERIMENTS = {
@@ -101,7 +101,7 @@ def run_job(job: Job) -> dict[str, Any]:
     if hasattr(policy, "reset"):
         policy.reset()
     scenario = load_scenario(job.scenario, **dict(job.overrides))
-    env = make_env(scenario, perception=job.perception or spec.perception, lidar=spec.lidar, seed=job.seed,
+    env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed,
                    lane=job.lane, direction=job.direction, max_steps=None)
     result = run_field_protocol(env, policy, max_steps=job.max_steps)
     record = result.to_json()
@@ -124,13 +124,19 @@ def _job_file(cache_dir: Path, job: Job) -> Path:
     return cache_dir / f"{job.experiment}-{job.method}-{job.index:02d}-s{job.seed}.json"
 
 
+def job_perception(job: Job) -> str:
+    """The perception ``job`` runs with: its own override, else its method's."""
+    from lecrop_torchrl.evaluation.methods import METHODS
+
+    return job.perception or METHODS[job.method].perception
+
+
 def job_weights(job: Job) -> list[Path]:
     """The weight files ``job`` reads: the backbone's for backbone perception, the agent's for LeCropFollow."""
     from lecrop_torchrl.envs.transforms import BACKBONE_DIR
-    from lecrop_torchrl.evaluation.methods import METHODS
     from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT
 
-    files = sorted(BACKBONE_DIR.glob("*.pt")) if (job.perception or METHODS[job.method].perception) == "backbone" else []
+    files = sorted(BACKBONE_DIR.glob("*.pt")) if job_perception(job) == "backbone" else []
     if job.method.startswith("lecropfollow"):
         files.append(Path(job.agent) if job.agent else DEFAULT_CHECKPOINT)
     return files

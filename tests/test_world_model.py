@@ -18,7 +18,7 @@ from lecrop_torchrl.world_model import (
     two_hot,
     two_hot_decode,
 )
-from lecrop_torchrl.world_model.networks import FastMish
+from lecrop_torchrl.world_model.networks import FastMish, native_bf16
 
 torch.set_num_threads(1)
 
@@ -85,6 +85,15 @@ def test_fast_mish_equals_mish():
     xb = x.bfloat16()
     assert FastMish()(xb).dtype == torch.bfloat16
     assert torch.allclose(FastMish()(xb).float(), torch.nn.functional.mish(xb.float()), atol=0.5, rtol=1e-2)
+
+
+@pytest.mark.parametrize(("flags", "native"), [("avx512f avx512_bf16", True), ("avx512f amx_tile amx_bf16", True),
+                                               ("avx512f avx512bw", False)])
+def test_native_bf16_reads_the_cpu_flags(tmp_path, flags, native):
+    info = tmp_path / "cpuinfo"
+    info.write_text(f"processor\t: 0\nmodel name\t: Xeon\nflags\t\t: fpu sse2 {flags}\n")
+    assert native_bf16(str(info)) is native
+    assert native_bf16(str(tmp_path / "missing")) is False
 
 
 def test_component_shapes_and_q_ensemble_vmap():

@@ -38,7 +38,7 @@ class LeCropFollowPolicy:
         checkpoint: an agent checkpoint written by ``recipes/train_agent.py`` (``agent.pt`` or
             ``checkpoint.pt``).
         mode: ``"full"``, ``"h1"`` or ``"prior"``.
-        bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.networks.Bf16Networks`).
+        bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.networks.SnapshotNetworks`).
         deterministic: plan without exploration noise (the evaluation setting).
     """
 

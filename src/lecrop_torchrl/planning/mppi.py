@@ -19,9 +19,11 @@ extended here because the stock planner falls short for this project:
 * **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
   termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
   no termination model, so it plans through collisions);
-* optional **bf16 fast path** for the network calls (a bf16 weight snapshot, AMX/AVX-512 matmuls,
-  fused dynamics/reward and Q-member matmuls; :mod:`.networks`), scoring and refitting stay in
-  fp32; see ``recipes/bench_agent.py`` for the equivalence check;
+* the network calls go through a **fused weight snapshot** (:mod:`.networks`: ``W_z z`` once per
+  env in the first imagined step, dynamics and reward in one matmul, the two Q members batched), fp32
+  by default, optionally **bf16** (for CPUs with AMX / AVX512-BF16); scoring and refitting stay in
+  fp32; ``fused=False`` calls the modules themselves (the reference); ``recipes/bench_agent.py``
+  times the three and checks how far each moves the actions;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
   reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``.
 
@@ -41,7 +43,7 @@ from torchrl.modules import TdMpc2Planner
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.config import PLANNER_MODES, AgentConfig
-from .networks import Bf16Networks, Fp32Networks
+from .networks import ModuleNetworks, SnapshotNetworks
 
 __all__ = ["PLAN_KEYS", "BatchedTdMpc2Planner"]
 
@@ -64,7 +66,11 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: ``"full"``, ``"h1"`` or ``"prior"`` (defaults to ``cfg.planner_mode``).
         expose_plan: write the ``("planner", ...)`` keys (turn off inside training
             collection to keep the buffer small).
-        bf16: plan with the bf16 snapshot of the networks (:class:`~.networks.Bf16Networks`).
+        bf16: plan with a bf16 snapshot of the networks (:class:`~.networks.SnapshotNetworks`).
+        fused: plan with the fp32 snapshot instead of the modules: ``None`` (default) where the
+            networks are ``make_mlp``'s (custom modules, e.g. toy models, are called as they are),
+            ``True`` always (a ``TypeError`` otherwise), ``False`` never (the reference path). With
+            ``bf16`` the networks are always a snapshot.
     """
 
     def __init__(
@@ -75,6 +81,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: str | None = None,
         expose_plan: bool = True,
         bf16: bool = False,
+        fused: bool | None = None,
     ) -> None:
         cfg = cfg or agent.cfg
         mode = mode or cfg.planner_mode
@@ -101,8 +108,13 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         self.expose_plan = expose_plan
         if expose_plan:
             self.out_keys = self.out_keys + list(PLAN_KEYS.values())
-        #: the network calls of the inner loop: the modules themselves, or their bf16 snapshot
-        self.nets = Bf16Networks(agent) if bf16 else Fp32Networks(agent)
+        #: the network calls of the inner loop: a weight snapshot (fp32 or bf16), or the modules themselves
+        self.nets = ModuleNetworks(agent)
+        if bf16 or fused:
+            self.nets = SnapshotNetworks(agent, torch.bfloat16 if bf16 else torch.float32)
+        elif fused is None:
+            with contextlib.suppress(TypeError):  # not make_mlp networks: keep the modules
+                self.nets = SnapshotNetworks(agent)
 
     @contextlib.contextmanager
     def _inference_components(self):

@@ -1,29 +1,31 @@
-"""The TD-MPC2 network calls the planner makes: the fp32 reference and a bf16 fast path.
+"""The TD-MPC2 network calls the planner makes: the modules themselves, and a fused snapshot of them.
 
 Both classes offer ``encode``, ``step`` (dynamics + decoded reward), ``ended`` (termination
 head), ``policy`` (π sample or mean) and ``q_avg_two`` (TD-MPC2's planning value: the mean
 of two random Q members); :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` plans
 with either.
 
-:class:`Fp32Networks` calls the agent's modules as they are (the reference).
-:class:`Bf16Networks` is the fast path.
+:class:`ModuleNetworks` calls the agent's modules as they are (the reference).
+:class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights, in fp32 (the
+planner's default: the same function up to float rounding, fewer and larger matmuls) or bf16 (the
+fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX; :func:`native_bf16`).
 
-``torch.autocast`` on this CPU spends more time around the matmuls than in them at the
+``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
-run in fp32 behind two casts each, the Q members go through per-call weight casts). This
-module keeps a **bf16 snapshot** of the weights instead, refreshed only when a parameter has
-changed (``Tensor._version``; an optimiser step or ``load_state_dict`` bumps it), and evaluates
-the networks with the same layer sequence as :func:`~lecrop_torchrl.world_model.networks.make_mlp`
-(Linear → LayerNorm → Mish, LayerNorm + SimNorm on latent heads) with:
+run in fp32 behind two casts each, the Q members go through per-call weight casts). The
+snapshot is refreshed only when a parameter has changed (``Tensor._version``; an optimiser step
+or ``load_state_dict`` bumps it), and evaluates the networks with the same layer sequence as
+:func:`~lecrop_torchrl.world_model.networks.make_mlp` (Linear → LayerNorm → Mish, LayerNorm +
+SimNorm on latent heads) with:
 
-* matmuls in bf16 (AMX / AVX-512-BF16), LayerNorm, Mish, SimNorm and all decoding in fp32;
+* matmuls in the snapshot's dtype; LayerNorm, Mish, SimNorm and all decoding in fp32;
 * the first layer of a ``(z, a)`` network split as ``W_z z + W_a a + b``: in the first imagined
   step all samples of an env share ``z``, so ``W_z z`` is one row per env instead of one per sample;
 * dynamics and reward (same input) in one matmul per step;
 * the two sampled Q members' first layers in one matmul and their later layers in one ``baddbmm``.
 
-The fp32 path of :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` stays the reference;
-``recipes/bench_agent.py`` states how far bf16 moves the chosen actions.
+``recipes/bench_agent.py`` times both dtypes against the modules and states how far each moves
+the chosen actions.
 """
 
 from __future__ import annotations
@@ -37,47 +39,56 @@ from torchrl.modules.models.tdmpc2 import log_std  # the bounded log-std π's To
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.math import SimNorm, two_hot_decode
-from ..world_model.networks import FastMish
+from ..world_model.networks import FastMish, native_bf16, warn_emulated_bf16
 
-__all__ = ["Bf16Networks", "Fp32Networks"]
+__all__ = ["ModuleNetworks", "SnapshotNetworks", "native_bf16"]  # native_bf16: re-exported
 
 _MISH = FastMish()
 
 
 class _Mlp:
-    """One ``make_mlp`` network: ``linears`` [(W bf16, b bf16)] snapshots; its fp32 LayerNorms and SimNorm live."""
+    """One ``make_mlp`` network: ``linears`` [(W, b)] snapshots in ``dtype``; its fp32 LayerNorms and SimNorm live."""
 
-    def __init__(self, net: nn.Sequential) -> None:
+    def __init__(self, net: nn.Sequential, dtype: torch.dtype) -> None:
+        if not isinstance(net, nn.Sequential):
+            raise TypeError(f"snapshot networks: expected a make_mlp nn.Sequential, got {type(net).__name__}")
         layers = [m for m in net if not isinstance(m, nn.Dropout)]  # dropout: the identity when planning
         kinds = "".join({nn.Linear: "L", nn.LayerNorm: "N", FastMish: "M", SimNorm: "S"}.get(type(m), "?")
                         for m in layers)
         if not re.fullmatch(r"L(NML)*(NS)?", kinds):
             raise TypeError(f"bf16 planner networks: unexpected layer layout {kinds!r} (make_mlp's is "
                             f"'L(NML)*(NS)?': Linear, LayerNorm, FastMish, SimNorm) in {net}")
-        self.linears = [(m.weight.detach().to(torch.bfloat16), m.bias.detach().to(torch.bfloat16))
+        self.dtype = dtype
+        self.linears = [(m.weight.detach().to(dtype), m.bias.detach().to(dtype))
                         for m in layers if isinstance(m, nn.Linear)]
         self.norms = [m for m in layers if isinstance(m, nn.LayerNorm)]
         self.simnorm = layers[-1] if kinds.endswith("S") else None
 
     def rest(self, h: torch.Tensor) -> torch.Tensor:
-        """Everything after the first linear's output ``h`` (bf16); fp32 out."""
+        """Everything after the first linear's output ``h`` (snapshot dtype); fp32 out."""
         for (w, b), ln in zip(self.linears[1:], self.norms):
-            h = F.linear(_MISH(ln(h.float())).to(torch.bfloat16), w, b)
+            h = F.linear(_MISH(ln(h.float())).to(self.dtype), w, b)
         h = h.float()
         return h if self.simnorm is None else self.simnorm(self.norms[-1](h))
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        return self.rest(F.linear(x.to(torch.bfloat16), *self.linears[0]))
+        return self.rest(F.linear(x.to(self.dtype), *self.linears[0]))
 
 
-class Bf16Networks:
-    """bf16 snapshot of an agent's h, d, r, c, π and Q ensemble, evaluated as the planner needs.
+class SnapshotNetworks:
+    """Snapshot (fp32 or bf16 matmuls) of an agent's h, d, r, c, π and Q ensemble, evaluated as the planner needs.
 
-    Call :meth:`refresh` before planning: it re-snapshots only when a parameter changed.
+    Call :meth:`refresh` before planning: it re-snapshots only when a parameter changed. In fp32 the
+    snapshot shares the parameters' storage except for the fused dynamics/reward first layer.
     """
 
-    def __init__(self, agent: TdMpc2Agent) -> None:
+    def __init__(self, agent: TdMpc2Agent, dtype: torch.dtype = torch.float32) -> None:
+        if dtype not in (torch.float32, torch.bfloat16):
+            raise ValueError(f"snapshot dtype must be torch.float32 or torch.bfloat16, got {dtype}")
+        if dtype == torch.bfloat16:
+            warn_emulated_bf16("the bf16 planner")
         self.agent = agent
+        self.dtype = dtype
         q = agent.q_ensemble
         self.vmin, self.vmax, self.num_bins = q.vmin, q.vmax, q.num_bins
         self.latent_dim = agent.cfg.latent_dim
@@ -93,11 +104,11 @@ class Bf16Networks:
         if versions == self._versions:
             return
         ag = self.agent
-        self.enc = _Mlp(ag.encoder) if isinstance(ag.encoder, nn.Sequential) else None
-        self.dyn = _Mlp(ag.world_model.dynamics.module)
-        self.rew = _Mlp(ag.world_model.reward_head.module)
-        self.pi_net = _Mlp(ag.policy_prior.module.network)
-        self.term = _Mlp(ag.termination.module) if ag.termination is not None else None
+        self.enc = _Mlp(ag.encoder, self.dtype) if isinstance(ag.encoder, nn.Sequential) else None
+        self.dyn = _Mlp(ag.world_model.dynamics.module, self.dtype)
+        self.rew = _Mlp(ag.world_model.reward_head.module, self.dtype)
+        self.pi_net = _Mlp(ag.policy_prior.module.network, self.dtype)
+        self.term = _Mlp(ag.termination.module, self.dtype) if ag.termination is not None else None
         prior = ag.policy_prior.module
         self.log_std_min, self.log_std_dif = float(prior.log_std_min), float(prior.log_std_dif)
         # dynamics and reward share their input: one fused first layer
@@ -112,7 +123,7 @@ class Bf16Networks:
         for key in sorted({k[0] for k in params.keys(True, True)}, key=int):
             w, b = params[key, "weight"], params[key, "bias"]
             kind = "linear" if w.dim() == 3 else "norm"
-            dtype = torch.bfloat16 if kind == "linear" else torch.float32
+            dtype = self.dtype if kind == "linear" else torch.float32
             layers.append((kind, w.to(dtype), b.to(dtype)))
         return layers
 
@@ -129,7 +140,7 @@ class Bf16Networks:
         ``z`` may broadcast against ``a`` (one latent for all samples of an env).
         """
         L = self.latent_dim
-        zb, ab = z.to(torch.bfloat16), a.to(torch.bfloat16)
+        zb, ab = z.to(self.dtype), a.to(self.dtype)
         h = torch.addmm(self.dyn_rew_b, zb.reshape(-1, L), self.dyn_rew_w[:, :L].t()).view(*zb.shape[:-1], -1)
         h = h + F.linear(ab, self.dyn_rew_w[:, L:])
         z_next = self.dyn.rest(h[..., : self.split])
@@ -152,13 +163,13 @@ class Bf16Networks:
         """Mean of two random Q members' decoded values, fp32 [...]."""
         idx = torch.randperm(len(self.q[0][1]))[:2]
         shape = z.shape[:-1]
-        x = torch.cat([z, a], dim=-1).to(torch.bfloat16).reshape(-1, z.shape[-1] + a.shape[-1])
+        x = torch.cat([z, a], dim=-1).to(self.dtype).reshape(-1, z.shape[-1] + a.shape[-1])
         h = None
         for kind, w, b in self.q:
             w, b = w[idx], b[idx]
             if kind == "norm":
                 # per-member LayerNorm affine on the [2, R, width] block (eps: nn.LayerNorm's default, as make_mlp)
-                h = _MISH(F.layer_norm(h.float(), h.shape[-1:]) * w[:, None] + b[:, None]).to(torch.bfloat16)
+                h = _MISH(F.layer_norm(h.float(), h.shape[-1:]) * w[:, None] + b[:, None]).to(self.dtype)
             elif h is None:  # first linear, shared input: one matmul for both members
                 h = F.linear(x, w.reshape(-1, w.shape[-1]), b.reshape(-1)).view(len(x), 2, -1).transpose(0, 1)
             else:
@@ -174,7 +185,7 @@ def _ended(head, z: torch.Tensor) -> torch.Tensor:
     return (head(z).squeeze(-1) > 0).float()
 
 
-class Fp32Networks:
+class ModuleNetworks:
     """The planner's network calls on the agent's own fp32 modules (the reference path)."""
 
     def __init__(self, agent: TdMpc2Agent) -> None:

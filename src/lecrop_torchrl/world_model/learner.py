@@ -24,6 +24,7 @@ from tensordict import TensorDictBase
 
 from .agent import TdMpc2Agent
 from .loss import EpisodicTdMpc2Loss
+from .networks import warn_emulated_bf16
 
 __all__ = ["NonFiniteLossError", "TdMpc2Learner"]
 
@@ -45,6 +46,8 @@ class TdMpc2Learner:
         self.agent = agent
         #: run the forward passes under ``torch.autocast(cpu, bfloat16)`` (losses reduced in fp32)
         self.bf16 = bf16
+        if bf16:
+            warn_emulated_bf16("the bf16 update")
         self.loss = EpisodicTdMpc2Loss(
             agent.world_model,
             agent.policy_prior,

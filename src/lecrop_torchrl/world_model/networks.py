@@ -1,4 +1,4 @@
-"""Network builders for the TD-MPC2 components (plain ``nn.Module``s).
+"""Network builders for the TD-MPC2 components (plain ``nn.Module``s), and whether this CPU has native bf16.
 
 Layer layout is TD-MPC2's: each hidden layer is Linear → (Dropout) → LayerNorm → Mish, the
 output layer is linear (optionally followed by LayerNorm + SimNorm for latent-valued
@@ -9,6 +9,8 @@ so this module owns an equivalent public builder instead of importing it.
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -16,7 +18,28 @@ from torchrl.modules import MLP
 
 from .math import SimNorm
 
-__all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp"]
+__all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp", "native_bf16", "warn_emulated_bf16"]
+
+
+def native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether this CPU multiplies bf16 natively (the ``amx_bf16`` or ``avx512_bf16`` flag; Linux).
+
+    Without it oneDNN emulates bf16 matmuls and the bf16 path is slower than fp32 (measured on an
+    AVX-512 Skylake Xeon, 2 threads: a ``paper`` plan 365 ms in bf16 against 170 ms in fp32).
+    """
+    try:
+        with open(cpuinfo) as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return False
+    return "amx_bf16" in flags or "avx512_bf16" in flags
+
+
+def warn_emulated_bf16(what: str) -> None:
+    """Warn that ``what`` runs bf16 on a CPU that emulates it (see :func:`native_bf16`)."""
+    if not native_bf16():
+        warnings.warn(f"{what}: this CPU has no native bf16 matmuls (no amx_bf16 / avx512_bf16 flag); "
+                      "bf16 is emulated and slower than fp32 here", RuntimeWarning, stacklevel=3)
 
 
 class FastMish(nn.Module):

@@ -46,6 +46,7 @@ from agent_utils import (  # noqa: E402
     make_eval_env,
 )
 from torchrl.collectors import Collector  # noqa: E402
+from torchrl.data import TensorDictReplayBuffer  # noqa: E402
 from torchrl.envs import EnvBase, TransformedEnv  # noqa: E402
 
 from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
@@ -94,10 +95,16 @@ def _progress(total: int, initial: int, enabled: bool):
     return tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, mininterval=2.0 if sys.stderr.isatty() else 30.0)
 
 
-def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -> dict[str, Any]:
+def run(
+    cfg: dict[str, Any],
+    make_env: Callable[[int], EnvBase] | None = None,
+    buffer: TensorDictReplayBuffer | None = None,
+) -> dict[str, Any]:
     """Train according to ``cfg`` (the hydra config as a plain dict); returns a summary.
 
-    ``make_env`` (``seed -> env``) overrides ``cfg.env`` (tests use a toy env).
+    ``make_env`` (``seed -> env``) overrides ``cfg.env`` (tests use a toy env). ``buffer``: a replay
+    buffer to continue filling instead of a fresh one (``summary["buffer"]`` of an earlier ``run`` in
+    the same process; a resumed checkpoint's own buffer, when it holds one, still wins).
     """
     torch.set_num_threads(int(cfg.get("threads", 1)))
     seed = int(cfg["seed"])
@@ -133,10 +140,11 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         env = env.append_transform(planner.make_tensordict_primer())
     else:
         env = TransformedEnv(env, planner.make_tensordict_primer())
-    buffer = make_buffer(
-        int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size,
-        storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(out / "buffer"),
-    )
+    if buffer is None:
+        buffer = make_buffer(
+            int(agent_cfg.buffer_size), agent_cfg.horizon, agent_cfg.batch_size,
+            storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(out / "buffer"),
+        )
     writer = EpisodeWriter(buffer)
     counters = {"agent_step": 0, "sim_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
     history: list[dict[str, float]] = []
@@ -147,6 +155,9 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         counters.update(payload["counters"])
         if "buffer" in payload["extra"]:
             buffer.load_state_dict(payload["extra"]["buffer"])
+        elif len(buffer):
+            print(f"train_agent: resuming {cfg['resume']} with the {len(buffer)} transitions of the buffer handed in",
+                  file=sys.stderr)
         else:
             print(f"train_agent: {cfg['resume']} holds no replay buffer (save_buffer=false): "
                   "resuming with an empty buffer, updates wait for the next finished episode", file=sys.stderr)
@@ -267,11 +278,12 @@ def run(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None) -
         "checkpoint": str(ckpt_path),
         "counters": dict(counters),
         "evals": evals,
-        "history": history,
         "wall_s": time.time() - t0,
         "total_wall_s": prior_wall_s + time.time() - t0,
     }
-    (out / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=1))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    summary["history"] = history
+    summary["buffer"] = buffer
     return summary
 
 

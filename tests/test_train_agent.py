@@ -119,6 +119,23 @@ def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
     assert ref and got == ref  # the update after the checkpoint is exactly the uninterrupted one
 
 
+def test_a_buffer_handed_to_a_resumed_run_keeps_its_transitions_and_updates_at_once(tmp_path):
+    """train_lecropfollow's carry_buffer: phase 2 resumes without a saved buffer but goes on filling phase 1's."""
+    first = train_agent.run(config(tmp_path / "first", steps=130, save_buffer=False), make_env=toy_factory())
+    stored = len(first["buffer"])
+    assert stored >= 120  # three whole 40-step episodes (the fourth is still in the episode writer)
+    cfg = lambda name: config(tmp_path / name, steps=140, save_buffer=False, resume=first["checkpoint"])  # noqa: E731
+    empty = train_agent.run(cfg("empty"), make_env=toy_factory())
+    carried = train_agent.run(cfg("carried"), make_env=toy_factory(), buffer=first["buffer"])
+    assert carried["buffer"] is first["buffer"] and len(carried["buffer"]) >= stored
+    # the checkpoint (taken before step 130's update) holds one update fewer than the first run made; the
+    # empty buffer then waits for a finished episode (none in 10 steps), the carried one redoes step 130's
+    # update and updates at every step after
+    at_checkpoint = first["counters"]["updates"] - 1
+    assert empty["counters"]["updates"] == at_checkpoint
+    assert carried["counters"]["updates"] == at_checkpoint + 1 + 10
+
+
 def test_nan_loss_stops_with_a_clear_message_and_keeps_the_last_good_checkpoint(tmp_path):
     cfg = config(tmp_path, steps=400, checkpoint_every=120)
     with pytest.raises(train_agent.TrainingDiverged, match="non-finite .*Last good checkpoint: .*checkpoint.pt"):

@@ -5,6 +5,7 @@ ship_to: checkpoints/lecropfollow     # null: do not ship
 threads: 2                            # torch threads of both phases (1 when another heavy job shares the 2 cores)
 # phase 1: analytic heatmaps (cheap, and what the early agent learns fastest from), train_agent overrides
 pretrain: [env.perception=analytic, steps=600, eval_every=300, eval_max_steps=300, keep_best=false]
+carry_buffer: false                   # phase 2 keeps filling phase 1's replay buffer (in memory) instead of an empty one
 # phase 2: resume on the frozen backbone's heatmaps; best.pt = best training-world eval of this phase
 finetune: [env.perception=backbone, steps=1400, eval_every=200, eval_max_steps=300, keep_best=true]
 

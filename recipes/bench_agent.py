@@ -5,16 +5,16 @@ recipes/bench_agent.py [key=value ...]`` runs it alone (prints a table, writes `
 
 Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` torch threads):
 * ``plan_b1`` / ``plan_b16``: one planner call for 1 / 16 envs, ``paper`` config, observation
-  13442, action 2 — ours through the modules (``fused=False``, the reference), ours fp32 (the
-  planner's default fused weight snapshot, ``planning/networks.py``), ours bf16 (the bf16 snapshot),
-  stock ``TdMpc2Planner`` (which loops over envs in Python) on stock components built by TorchRL's own
-  TD-MPC2 factories;
+  13442, action 2 — ours fp32 (the modules), ours bf16 (the planner's bf16 weight snapshot,
+  ``planning/networks.py``), stock ``TdMpc2Planner`` (which loops over envs in Python) on stock
+  components built by TorchRL's own TD-MPC2 factories;
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
-* ``equivalence``: the fp32 snapshot's and the bf16 planner's actions against the modules' on the same
-  states and seeds, beside the modules' own seed-to-seed spread (the stated tolerances: the fp32
-  snapshot within 1e-3, bf16 no more than re-seeding does), on a trained checkpoint when
-  ``checkpoint=`` is given.
+* ``equivalence``: the bf16 planner's actions against fp32's on the same states and seeds, beside
+  fp32's own seed-to-seed spread (the stated tolerance: bf16 must not move actions more than re-seeding
+  fp32 does), and the same snapshot in fp32 (``fused=True``) against the modules (within 1e-3: the
+  fused layout is right, what bf16 moves is rounding), on a trained checkpoint when ``checkpoint=`` is
+  given.
 """
 
 from __future__ import annotations
@@ -161,8 +161,8 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         agent = TdMpc2Agent(_agent_cfg("paper"), opts["obs_dim"], opts["action_dim"])
         _perturb(agent)
         obs = torch.rand(opts["equiv_states"], opts["obs_dim"])
-    fp32 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, fused=False)
-    snap = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False)
+    fp32 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False)
+    snap = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, fused=True)
     bf16 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, bf16=True)
 
     def act(planner, seed):
@@ -210,7 +210,6 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     ours = TdMpc2Agent(cfg, D, A)
     _perturb(ours)
     wm, pi, q = build_stock(cfg, D, A)
-    pmod = BatchedTdMpc2Planner(ours, expose_plan=True, fused=False)
     p32 = BatchedTdMpc2Planner(ours, expose_plan=True)
     p16 = BatchedTdMpc2Planner(ours, expose_plan=True, bf16=True)
     stock = stock_planner(cfg, wm, pi, q, A)
@@ -218,12 +217,10 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     for batch in (1, 16):
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
-            "ours_modules": median_ms(lambda td=td: pmod(td.clone()), reps),
             "ours_fp32": median_ms(lambda td=td: p32(td.clone()), reps),
             "ours_bf16": median_ms(lambda td=td: p16(td.clone()), reps),
             "stock": median_ms(lambda td=td: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
         }
-        row["speedup_modules_vs_stock"] = row["stock"] / row["ours_modules"]
         row["speedup_fp32_vs_stock"] = row["stock"] / row["ours_fp32"]
         row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
         figures["plan"][f"b{batch}"] = row
@@ -267,16 +264,13 @@ def _cpu_name() -> str:
 
 
 def format_table(fig: dict[str, Any]) -> str:
-    head = ["ours modules", "ours fp32", "ours bf16", "stock", "x modules", "x fp32", "x bf16"]
-    lines = [f"machine: {fig['machine']}", "", f"{'figure':<22}" + "".join(f"{h:>13}" for h in head)]
+    lines = [f"machine: {fig['machine']}", "", f"{'figure':<22}{'ours fp32':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"]
     for k, r in fig["plan"].items():
-        cells = [r["ours_modules"], r["ours_fp32"], r["ours_bf16"], r["stock"]]
-        ratios = [r["speedup_modules_vs_stock"], r["speedup_fp32_vs_stock"], r["speedup_bf16_vs_stock"]]
-        lines.append(f"{'plan ' + k + ' (ms)':<22}" + "".join(f"{c:>13.1f}" for c in cells)
-                     + "".join(f"{x:>13.2f}" for x in ratios))
-    for k, r in fig["update"].items():  # the update has no separate modules path
-        lines.append(f"{'update ' + k + ' (ms)':<22}{'-':>13}{r['ours']:>13.1f}{r['ours_bf16']:>13.1f}{r['stock']:>13.1f}"
-                     f"{'-':>13}{r['speedup_vs_stock']:>13.2f}{r['speedup_bf16_vs_stock']:>13.2f}")
+        lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+                     f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
+    for k, r in fig["update"].items():
+        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+                     f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
     e = fig["equivalence"]
     lines.append(f"fp32 snapshot vs modules actions (same seeds): max |Δa| {e['action_max_abs_diff_fp32_snapshot_vs_modules']:.2e}"
                  f" -> {'PASS' if e['snapshot_passed'] else 'FAIL'} (tolerance 1e-3)")

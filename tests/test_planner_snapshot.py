@@ -77,7 +77,7 @@ def _plans(ag, mode: str) -> dict[str, TensorDict]:
     """One deterministic plan of 6 envs through the modules, the fp32 snapshot and the bf16 snapshot, same seed."""
     td = TensorDict({"observation": torch.rand(6, 20), "is_init": torch.ones(6, 1, dtype=torch.bool)}, [6])
     out = {}
-    for name, kw in {"modules": dict(fused=False), "fp32": {}, "bf16": dict(bf16=True)}.items():
+    for name, kw in {"modules": {}, "fp32": dict(fused=True), "bf16": dict(bf16=True)}.items():
         torch.manual_seed(0)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             out[name] = BatchedTdMpc2Planner(ag, mode=mode, **kw)(td.clone())
@@ -118,12 +118,8 @@ def test_unsupported_networks_are_rejected_clearly():
         SnapshotNetworks(agent(), torch.float16)
 
 
-def test_the_planner_defaults_to_the_fp32_snapshot_where_it_can():
+def test_the_planner_plans_through_the_modules_unless_asked():
     ag = agent()
-    assert isinstance(BatchedTdMpc2Planner(ag).nets, SnapshotNetworks)
-    assert BatchedTdMpc2Planner(ag).nets.dtype == torch.float32
-    assert isinstance(BatchedTdMpc2Planner(ag, fused=False).nets, ModuleNetworks)
-    ag.world_model.dynamics.module = torch.nn.Sequential(torch.nn.Linear(66, 64), torch.nn.ReLU(), torch.nn.Linear(64, 64))
-    assert isinstance(BatchedTdMpc2Planner(ag).nets, ModuleNetworks)  # custom networks: called as they are
-    with pytest.raises(TypeError, match="unexpected layer layout"):
-        BatchedTdMpc2Planner(ag, fused=True)
+    assert isinstance(BatchedTdMpc2Planner(ag).nets, ModuleNetworks)
+    assert BatchedTdMpc2Planner(ag, fused=True).nets.dtype == torch.float32
+    assert BatchedTdMpc2Planner(ag, bf16=True).nets.dtype == torch.bfloat16

@@ -19,11 +19,11 @@ extended here because the stock planner falls short for this project:
 * **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
   termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
   no termination model, so it plans through collisions);
-* the network calls go through a **fused weight snapshot** (:mod:`.networks`: ``W_z z`` once per
-  env in the first imagined step, dynamics and reward in one matmul, the two Q members batched), fp32
-  by default, optionally **bf16** (for CPUs with AMX / AVX512-BF16); scoring and refitting stay in
-  fp32; ``fused=False`` calls the modules themselves (the reference); ``recipes/bench_agent.py``
-  times the three and checks how far each moves the actions;
+* optional **bf16 fast path** for the network calls (for CPUs with AMX / AVX512-BF16): a bf16 weight
+  snapshot with fused matmuls (:mod:`.networks`: ``W_z z`` once per env in the first imagined step,
+  dynamics and reward in one matmul, the two Q members batched); scoring and refitting stay in fp32;
+  ``fused=True`` runs the same snapshot in fp32 (a check of the layout); ``recipes/bench_agent.py``
+  times them and checks how far each moves the actions;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
   reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``.
 
@@ -67,10 +67,10 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         expose_plan: write the ``("planner", ...)`` keys (turn off inside training
             collection to keep the buffer small).
         bf16: plan with a bf16 snapshot of the networks (:class:`~.networks.SnapshotNetworks`).
-        fused: plan with the fp32 snapshot instead of the modules: ``None`` (default) where the
-            networks are ``make_mlp``'s (custom modules, e.g. toy models, are called as they are),
-            ``True`` always (a ``TypeError`` otherwise), ``False`` never (the reference path). With
-            ``bf16`` the networks are always a snapshot.
+        fused: plan with the fp32 snapshot instead of the modules (the same function up to float
+            rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``, but no faster in fp32 on the CPUs
+            measured: it is there to check the bf16 path's fused layout apart from its rounding).
+            With ``bf16`` the networks are always a snapshot.
     """
 
     def __init__(
@@ -81,7 +81,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: str | None = None,
         expose_plan: bool = True,
         bf16: bool = False,
-        fused: bool | None = None,
+        fused: bool = False,
     ) -> None:
         cfg = cfg or agent.cfg
         mode = mode or cfg.planner_mode
@@ -109,12 +109,10 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         if expose_plan:
             self.out_keys = self.out_keys + list(PLAN_KEYS.values())
         #: the network calls of the inner loop: a weight snapshot (fp32 or bf16), or the modules themselves
-        self.nets = ModuleNetworks(agent)
         if bf16 or fused:
             self.nets = SnapshotNetworks(agent, torch.bfloat16 if bf16 else torch.float32)
-        elif fused is None:
-            with contextlib.suppress(TypeError):  # not make_mlp networks: keep the modules
-                self.nets = SnapshotNetworks(agent)
+        else:
+            self.nets = ModuleNetworks(agent)
 
     @contextlib.contextmanager
     def _inference_components(self):

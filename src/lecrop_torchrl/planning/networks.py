@@ -5,10 +5,11 @@ head), ``policy`` (π sample or mean) and ``q_avg_two`` (TD-MPC2's planning valu
 of two random Q members); :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` plans
 with either.
 
-:class:`ModuleNetworks` calls the agent's modules as they are (the reference).
-:class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights, in fp32 (the
-planner's default: the same function up to float rounding, fewer and larger matmuls) or bf16 (the
-fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX; :func:`native_bf16`).
+:class:`ModuleNetworks` calls the agent's modules as they are (the reference, the planner's default).
+:class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights with fewer, larger
+matmuls, in bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
+:func:`native_bf16`) or fp32 (the same function as the modules up to float rounding: a check of the
+fused layout apart from bf16's rounding; measured no faster than the modules in fp32).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms

@@ -22,6 +22,17 @@ from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone  # no
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split  # noqa: E402
 from lecrop_torchrl.perception.metrics import evaluate  # noqa: E402
 from lecrop_torchrl.perception.training import predict, train  # noqa: E402
+from lecrop_torchrl.world_model.networks import native_bf16  # noqa: E402
+
+
+def use_bf16(setting) -> bool:
+    """``bf16`` of the config: ``true`` / ``false``, or ``auto``: only where the CPU multiplies bf16 natively
+    (emulated bf16 autocast made a training step ~1.8x slower than fp32 on an AVX-512 Skylake: 4.2 vs 2.3 s)."""
+    if setting == "auto":
+        return native_bf16()
+    if isinstance(setting, bool):
+        return setting
+    raise ValueError(f"bf16={setting!r}: expected true, false or auto")
 
 
 def print_metrics(metrics: dict) -> None:
@@ -46,9 +57,11 @@ def main(cfg: DictConfig) -> None:
     heldout = load_split(cfg.data, "heldout", tuple(cfg.eval_stages))
     print(f"train frames {len(train_data['images'])}, held-out frames {len(heldout['images'])}")
     model = RowFollowNet(width=cfg.model.width, head=cfg.model.head, input_size=tuple(cfg.model.input_size))
+    bf16 = use_bf16(cfg.bf16)
+    print(f"bf16 autocast: {bf16} (bf16={cfg.bf16}, native bf16 on this CPU: {native_bf16()})")
     t0 = time.time()
     history = train(model, train_data, minutes=cfg.minutes, batch_size=cfg.batch_size, lr=cfg.lr,
-                    weight_decay=cfg.weight_decay, sigma=cfg.sigma, bf16=cfg.bf16, seed=cfg.seed,
+                    weight_decay=cfg.weight_decay, sigma=cfg.sigma, bf16=bf16, seed=cfg.seed,
                     log=lambda e, loss: print(f"epoch {e}: loss {loss:.4f}"))
     train_s = time.time() - t0
     metrics = evaluate(predict(model, heldout["images"], bf16=False), heldout)
@@ -58,7 +71,8 @@ def main(cfg: DictConfig) -> None:
         "training_seconds": round(train_s, 1), "history": history,
         "train_frames": int(len(train_data["images"])), "heldout_frames": int(len(heldout["images"])),
         "parameters": int(sum(p.numel() for p in model.parameters())),
-        "metrics_heldout": metrics, "machine": {"cpus": os.cpu_count(), "torch": torch.__version__},
+        "metrics_heldout": metrics, "machine": {"cpus": os.cpu_count(), "torch": torch.__version__, "native_bf16": native_bf16(),
+                    "bf16_autocast": bf16},
         "data_manifest": json.loads((Path(cfg.data) / "manifest.json").read_text())["config"],
     }
     path = save_backbone(model, cfg.out, manifest)

@@ -126,3 +126,15 @@ def test_probe_termination_scores_the_agent_head_and_a_fresh_one():
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "collisions; held out:" in proc.stdout
     assert "agent_head  recall" in proc.stdout and "fresh_head  recall" in proc.stdout
+
+
+def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():
+    sys.path.insert(0, str(ROOT / "recipes"))
+    from train_backbone import use_bf16
+
+    from lecrop_torchrl.world_model.networks import native_bf16
+
+    assert use_bf16("auto") is native_bf16()
+    assert use_bf16(True) is True and use_bf16(False) is False
+    with pytest.raises(ValueError, match="expected true, false or auto"):
+        use_bf16("yes")

@@ -7,7 +7,7 @@ batch_size: 32
 lr: 2.0e-3
 weight_decay: 1.0e-4
 sigma: 1.5           # target Gaussian spread, heatmap pixels
-bf16: true           # CPU autocast (AMX-BF16 here); weights stay fp32
+bf16: auto           # CPU autocast: true | false | auto (where the CPU has AMX / AVX512-BF16); weights stay fp32
 threads: 2
 model:
   width: 32          # ResNet-18 layout at half the standard width (CPU budget; 2.8 M parameters)

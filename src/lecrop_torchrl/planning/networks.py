@@ -8,8 +8,9 @@ with either.
 :class:`ModuleNetworks` calls the agent's modules as they are (the reference, the planner's default).
 :class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights with fewer, larger
 matmuls, in bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
-:func:`native_bf16`) or fp32 (the same function as the modules up to float rounding: a check of the
-fused layout apart from bf16's rounding; measured no faster than the modules in fp32).
+:func:`~lecrop_torchrl.world_model.networks.native_bf16`) or fp32 (the same function as the modules up to
+float rounding: a check of the fused layout apart from bf16's rounding; measured no faster than the
+modules in fp32).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
@@ -40,9 +41,9 @@ from torchrl.modules.models.tdmpc2 import log_std  # the bounded log-std π's To
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.math import SimNorm, two_hot_decode
-from ..world_model.networks import FastMish, native_bf16, warn_emulated_bf16
+from ..world_model.networks import FastMish, warn_emulated_bf16
 
-__all__ = ["ModuleNetworks", "SnapshotNetworks", "native_bf16"]  # native_bf16: re-exported
+__all__ = ["ModuleNetworks", "SnapshotNetworks"]
 
 _MISH = FastMish()
 
@@ -57,7 +58,7 @@ class _Mlp:
         kinds = "".join({nn.Linear: "L", nn.LayerNorm: "N", FastMish: "M", SimNorm: "S"}.get(type(m), "?")
                         for m in layers)
         if not re.fullmatch(r"L(NML)*(NS)?", kinds):
-            raise TypeError(f"bf16 planner networks: unexpected layer layout {kinds!r} (make_mlp's is "
+            raise TypeError(f"snapshot networks: unexpected layer layout {kinds!r} (make_mlp's is "
                             f"'L(NML)*(NS)?': Linear, LayerNorm, FastMish, SimNorm) in {net}")
         self.dtype = dtype
         self.linears = [(m.weight.detach().to(dtype), m.bias.detach().to(dtype))

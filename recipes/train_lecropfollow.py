@@ -37,12 +37,14 @@ def _phase(overrides: list[str]) -> dict:
 def train_lecropfollow(cfg: DictConfig) -> dict:
     common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}"]
     t0 = time.time()
-    pre = run(_phase(common + list(cfg.pretrain)))
-    ckpt = Path(cfg.out) / "checkpoint.pt"
+    phase1 = run(_phase(common + list(cfg.pretrain)))
     # carry_buffer: phase 2 goes on filling phase 1's buffer in memory (analytic transitions beside the
-    # backbone ones) instead of starting empty; a checkpoint of it would take 4 GB, so it never goes to disk
-    summary = run(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]),
-                  buffer=pre["buffer"] if cfg.get("carry_buffer", False) else None)
+    # backbone ones) instead of starting empty; a checkpoint of it would take 4 GB, so it never goes to disk.
+    # Without it phase 1's buffer is freed here, before phase 2 allocates its own.
+    carried = phase1["buffer"] if cfg.get("carry_buffer", False) else None
+    del phase1
+    ckpt = Path(cfg.out) / "checkpoint.pt"
+    summary = run(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]), buffer=carried)
     out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}
     if cfg.ship_to:
         manifest = ship(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")

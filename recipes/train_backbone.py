@@ -71,8 +71,8 @@ def main(cfg: DictConfig) -> None:
         "training_seconds": round(train_s, 1), "history": history,
         "train_frames": int(len(train_data["images"])), "heldout_frames": int(len(heldout["images"])),
         "parameters": int(sum(p.numel() for p in model.parameters())),
-        "metrics_heldout": metrics, "machine": {"cpus": os.cpu_count(), "torch": torch.__version__, "native_bf16": native_bf16(),
-                    "bf16_autocast": bf16},
+        "metrics_heldout": metrics,
+        "machine": {"cpus": os.cpu_count(), "torch": torch.__version__, "native_bf16": native_bf16(), "bf16_autocast": bf16},
         "data_manifest": json.loads((Path(cfg.data) / "manifest.json").read_text())["config"],
     }
     path = save_backbone(model, cfg.out, manifest)

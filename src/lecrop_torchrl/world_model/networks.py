@@ -9,6 +9,7 @@ so this module owns an equivalent public builder instead of importing it.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import torch
@@ -21,6 +22,7 @@ from .math import SimNorm
 __all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp", "native_bf16", "warn_emulated_bf16"]
 
 
+@functools.cache  # the flags do not change while the process runs: read them once
 def native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
     """Whether this CPU multiplies bf16 natively (the ``amx_bf16`` or ``avx512_bf16`` flag; Linux).
 

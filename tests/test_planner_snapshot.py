@@ -1,4 +1,4 @@
-"""The planner's weight snapshot (fp32, the default, and the bf16 fast path) against the modules' own calls."""
+"""The planner's weight snapshot (the bf16 fast path, and in fp32 the check of its layout) against the modules' own calls."""
 
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def test_snapshot_follows_parameter_updates_and_only_then(dtype):
         p.grad = torch.ones_like(p)
     opt.step()
     b16.refresh()
-    assert b16.dyn_rew_w is not fused  # the fused copy is re-taken
+    assert b16.dyn.linears[0][0] is not before and b16.dyn_rew_w is not fused  # re-taken, the fused copy too
     w = ag.world_model.dynamics.module[0].weight
     assert torch.allclose(b16.dyn.linears[0][0].float(), w, atol=0.02 * w.abs().max().item())
     assert torch.allclose(b16.dyn_rew_w[: w.shape[0]].float(), w, atol=0.02 * w.abs().max().item())

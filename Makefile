@@ -15,7 +15,7 @@ export PYOPENGL_PLATFORM ?= egl
 venv: .venv/.installed
 
 demo: venv
-	$(PY) recipes/navigate.py method=lecropfollow scenario=tasks/gap_row.yaml runs=3 out=outputs/demo rrd=outputs/demo/rollout.rrd
+	$(PY) recipes/navigate.py method=lecropfollow scenario=tasks/gap_row.yaml runs=3 workers=3 out=outputs/demo rrd=outputs/demo/rollout.rrd
 
 test: venv
 	$(PY) -m pytest -q

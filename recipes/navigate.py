@@ -4,7 +4,7 @@
     python recipes/navigate.py method=lecropfollow scenario=tasks/gap_row.yaml runs=3 rrd=outputs/demo/rollout.rrd
 
 Methods: ``lecropfollow``, ``lecropfollow_h1``, ``lecropfollow_prior`` (the shipped agent,
-``checkpoints/lecropfollow/agent.pt``; another with ``method_options.checkpoint=<path>``), ``oracle``,
+``checkpoints/lecropfollow/agent.pt``; another with ``+method_options.checkpoint=<path>``), ``oracle``,
 ``cfpp``, ``cfpp_sampling``, ``crow``. Writes ``<out>/summary.json`` (per-run collisions, max distance
 without collision, distance, failures; mean collisions, success rate) and ``<out>/trajectory.png``,
 optionally a rerun recording (``rrd=<path>``: camera, heatmaps, pose, imagined rollouts), and prints a table.
@@ -17,66 +17,74 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from pathlib import Path  # noqa: E402
+
 import hydra  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
-from lecrop_torchrl.evaluation.field_protocol import run_field_protocol, summarize, write_json_atomic  # noqa: E402
-from lecrop_torchrl.evaluation.methods import make_policy  # noqa: E402
+from lecrop_torchrl.evaluation.experiments import Job, run_jobs  # noqa: E402
+from lecrop_torchrl.evaluation.field_protocol import RunResult, summarize, write_json_atomic  # noqa: E402
+from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT  # noqa: E402
+from lecrop_torchrl.viz.rerun_log import merge_runs  # noqa: E402
 
 
 def navigate(cfg: DictConfig) -> dict:
-    import torch
-
-    torch.set_num_threads(int(cfg.threads))
     scenario = load_scenario(cfg.scenario, **OmegaConf.to_container(cfg.overrides))
-    policy, spec = make_policy(cfg.method, **OmegaConf.to_container(cfg.method_options))
-    perception = cfg.perception or spec.perception
-    recorder = None
+    if cfg.method not in METHODS:
+        raise ValueError(f"unknown method {cfg.method!r}; available: {sorted(METHODS)}")
+    perception = cfg.perception or METHODS[cfg.method].perception
+    workers = int(cfg.workers)
+    if workers < 1:
+        raise ValueError(f"workers={workers}: expected at least 1")
+    parts = [None] * cfg.runs
     if cfg.rrd:
-        from lecrop_torchrl.viz.rerun_log import RolloutRecorder
-
-        recorder = RolloutRecorder(cfg.rrd)
-    results, envs = [], []
+        rrd = Path(cfg.rrd)
+        parts = [str(rrd.with_name(f".{rrd.name}.run{i}.rrd")) for i in range(cfg.runs)]
+    options = tuple(sorted(OmegaConf.to_container(cfg.method_options).items()))
+    jobs = [Job("navigate", cfg.method, str(cfg.scenario), i, cfg.seed + i, scenario.lanes[i % len(scenario.lanes)],
+                -1 if (cfg.alternate_direction and i % 2) else 1, tuple(sorted(OmegaConf.to_container(cfg.overrides).items())), perception,
+                int(cfg.max_steps_per_run), options=options, rrd=parts[i], threads=int(cfg.threads))
+            for i in range(cfg.runs)]
     t0 = time.time()
-    for i in tqdm(range(cfg.runs), desc=f"{cfg.method} on {scenario.name}", unit="run"):
-        direction = -1 if (cfg.alternate_direction and i % 2) else 1
-        lane = scenario.lanes[i % len(scenario.lanes)]
-        env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=cfg.seed + i, lane=lane,
-                       direction=direction, max_steps=None, pixels=recorder is not None and perception != "none")
-        on_step = None
-        if recorder is not None:
-            recorder.start_run(i, env)
-            on_step = recorder.log_step
-        results.append(run_field_protocol(env, policy, max_steps=cfg.max_steps_per_run, on_step=on_step))
-        envs.append(env)
+    try:
+        records = run_jobs(jobs, backend="serial" if workers == 1 else "process", workers=min(workers, cfg.runs))
+        if cfg.rrd:
+            print(f"wrote {merge_runs(parts, cfg.rrd)}")
+    finally:
+        for part in parts:
+            if part is not None:
+                Path(part).unlink(missing_ok=True)
+    results = [RunResult.from_record(r) for r in records]
     summary = summarize(results, method=cfg.method, scenario=scenario.name, scenario_file=str(cfg.scenario),
                         perception=perception, seed=cfg.seed, wall_time_s=round(time.time() - t0, 1),
-                        method_options=OmegaConf.to_container(cfg.method_options))
-    if hasattr(policy, "checkpoint"):
-        summary["checkpoint"] = str(policy.checkpoint)
+                        workers=workers, method_options=OmegaConf.to_container(cfg.method_options))
+    if cfg.method.startswith("lecropfollow"):
+        summary["checkpoint"] = str(cfg.method_options.get("checkpoint") or DEFAULT_CHECKPOINT)
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
-    if recorder is not None:
-        print(f"wrote {recorder.close()}")
     if cfg.plot:
-        _plot(scenario, envs, results, os.path.join(cfg.out, "trajectory.png"))
+        _plot(scenario, jobs[0], results, os.path.join(cfg.out, "trajectory.png"))
     _print_table(summary)
     print(f"wrote {out}")
     return summary
 
 
-def _plot(scenario, envs, results, path):
+def _plot(scenario, first: Job, results, path):
+    """Top-down paths over the field of the first run (rebuilt from its seed: the field is drawn at reset)."""
     from lecrop_torchrl.viz.topdown import plot_topdown
 
-    task = envs[0].base_env.task
+    env = make_env(scenario, perception="none", seed=first.seed, lane=first.lane, direction=first.direction,
+                   max_steps=None)
+    env.reset()
+    field = env.base_env.task.field
+    env.close()
     runs = []
-    for i, (env, r) in enumerate(zip(envs, results, strict=True)):
-        t = env.base_env.task
-        fails = [(f["x"] if t.direction > 0 else scenario.row_length - f["x"], scenario.lane_center(t.lane))
+    for i, r in enumerate(results):
+        fails = [(f["x"] if r.direction > 0 else scenario.row_length - f["x"], scenario.lane_center(r.lane))
                  for f in r.failures]
-        runs.append((r.path, fails, f"run {i + 1} ({'fwd' if t.direction > 0 else 'rev'})"))
-    plot_topdown(scenario, task.field, path, lane=task.lane, runs=runs)
+        runs.append((r.path, fails, f"run {i + 1} ({'fwd' if r.direction > 0 else 'rev'})"))
+    plot_topdown(scenario, field, path, lane=first.lane, runs=runs)
 
 
 def _print_table(summary: dict):

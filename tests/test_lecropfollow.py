@@ -13,7 +13,7 @@ from lecrop_torchrl.envs import make_env
 from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, unscale_action
 from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
 from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy
-from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths
+from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths, merge_runs
 from lecrop_torchrl.world_model import CheckpointError
 
 SHIPPED_MANIFEST = DEFAULT_CHECKPOINT.parent / "manifest.json"
@@ -97,6 +97,43 @@ def test_short_lecropfollow_run_end_to_end_with_rrd(tmp_path):
     assert rows.get("/world/path/run_0", 0) >= 1
     # a trained agent drives near v* = 0.9 m/s (40 steps: 1.8 m) on a clear row without a collision
     assert result.collisions == 0 and result.distance > 1.2, result
+
+
+def test_merge_runs_counts_the_timelines_on_across_runs(tmp_path):
+    """Two per-run recordings (5 and 3 steps, each from step 0) join as one recorder would have logged them."""
+    import pyarrow as pa
+    import rerun as rr
+    import rerun.chunk
+
+    parts = []
+    for k, n in enumerate([5, 3]):
+        rec = rr.RecordingStream("t")
+        parts.append(tmp_path / f"part{k}.rrd")
+        rec.save(str(parts[-1]))
+        rec.log("world/plants", rr.Points3D([[float(k), 0.0, 0.0]]), static=True)
+        for s in range(n):
+            rec.set_time("step", sequence=s)
+            rec.set_time("sim_time", duration=s * CONTROL_TIMESTEP)
+            rec.log("action/v", rr.Scalars(float(10 * k + s)))
+        rec.flush()
+        rec.disconnect()
+    merged = merge_runs(parts, tmp_path / "all.rrd")
+    assert merged.exists() and not (tmp_path / ".all.rrd.tmp").exists()
+    assert _entity_rows(merged) == {"/__properties": 1, "/world/plants": 1, "/action/v": 8}
+    steps, times, values, plants = [], [], [], None
+    for chunk in rerun.chunk.RrdReader(str(merged)).stream():
+        batch = chunk.to_record_batch()
+        if str(chunk.entity_path) == "/action/v":
+            steps += batch.column("step").to_pylist()
+            times += batch.column("sim_time").cast(pa.int64()).to_pylist()
+            values += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+        elif str(chunk.entity_path) == "/world/plants":
+            plants = batch.column("Points3D:positions").to_pylist()
+    order = np.argsort(steps)
+    assert sorted(steps) == list(range(8))
+    np.testing.assert_allclose(np.array(times)[order], np.arange(8) * CONTROL_TIMESTEP * 1e9)
+    assert list(np.array(values)[order]) == [0, 1, 2, 3, 4, 10, 11, 12]  # the second run follows the first
+    assert plants == [[[0.0, 0.0, 0.0]]]  # the static field of the first part
 
 
 def test_recorder_leaves_no_file_on_error(tmp_path):

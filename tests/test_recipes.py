@@ -31,6 +31,42 @@ def test_navigate_oracle_crosses_the_gap(tmp_path):
     assert "success rate 100.0%" in proc.stdout
 
 
+@pytest.mark.slow
+def test_navigate_on_worker_processes_drives_the_same_runs(tmp_path):
+    """Runs carry their own seeds: two workers give the serial summary and the same recording, step for step."""
+    import collections
+
+    import rerun.chunk
+
+    def entities(path):
+        rows, last = collections.Counter(), collections.Counter()
+        for chunk in rerun.chunk.RrdReader(str(path)).stream():
+            rows[str(chunk.entity_path)] += chunk.num_rows
+            if not chunk.is_static:
+                last[str(chunk.entity_path)] = max(last[str(chunk.entity_path)],
+                                                   max(chunk.to_record_batch().column("step").to_pylist()))
+        return rows, last
+
+    summaries, recordings = [], []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        proc = _run(str(ROOT / "recipes" / "navigate.py"), f"scenario={ROOT / 'tasks' / 'train_cylinders.yaml'}",
+                    "method=lecropfollow", "perception=analytic", "runs=2", f"workers={workers}",
+                    "+overrides.row_length=2.5", "plot=false", f"out={out}", f"rrd={out / 'r.rrd'}", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["workers"] == workers
+        summaries.append({k: v for k, v in summary.items() if k not in ("workers", "wall_time_s")})
+        recordings.append(entities(out / "r.rrd"))
+        assert not list(out.glob(".r.rrd*"))  # the per-run parts are gone
+    assert summaries[0] == summaries[1]
+    assert recordings[0] == recordings[1]
+    rows, last = recordings[0]
+    steps = sum(r["steps"] for r in summaries[0]["runs"])
+    assert rows["/world/robot"] == steps and last["/world/robot"] == steps - 1  # the step timeline counts on
+    assert rows["/world/plants"] == 1 and {"/world/path/run_0", "/world/path/run_1"} <= set(rows)
+
+
 def test_navigate_counts_collisions_and_resets(tmp_path):
     """A policy that always turns left collides repeatedly; the protocol resets and reaches the row end."""
     import torch

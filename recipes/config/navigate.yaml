@@ -7,7 +7,8 @@ out: outputs/navigate
 perception: null          # null: the method's own (oracle: none; learned methods: backbone)
 alternate_direction: true # odd runs drive the row the other way
 max_steps_per_run: 20000  # guard against a stuck robot
-threads: 1                # torch threads (the backbone and planner)
+threads: 1                # torch and Mesa threads per run (the backbone, the planner, the renderer)
+workers: 1                # runs driven at once, one worker process each (make demo: 3); results do not depend on it
 plot: true                # <out>/trajectory.png
 rrd: null                 # path of a rerun recording (.rrd) of all runs; open with `rerun <file>`
 overrides: {}             # scenario fields, e.g. +overrides.row_length=5

@@ -1,8 +1,10 @@
 """The paper's experiments as independent navigation jobs, run serially, on worker processes or on Ray.
 
 A :class:`Job` is one traversal of one row by one method under the field protocol. Jobs carry their
-own seed (env, torch and numpy RNG are re-seeded at the start of each), so a job's result does not
-depend on which worker ran it or in which order: the same config gives the same ``metrics.json``.
+own seed (env, torch and numpy RNG are re-seeded at the start of each, after the worker's policy is
+built), so a job's result does not depend on which worker ran it or in which order: the same config
+gives the same ``metrics.json``. ``recipes/navigate.py`` drives its runs as jobs too (``workers=``), each
+recording its own ``.rrd`` part when asked (``Job.rrd``).
 
 Backends: ``serial``; ``process`` (``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
 method: MuJoCo's EGL context does not survive ``fork``); ``ray`` (Ray tasks, ``ray.init(address=...)``
@@ -12,6 +14,7 @@ built (the backbone and the agent load once per worker, not once per run).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -50,6 +53,9 @@ class Job:
     perception: str | None = None
     max_steps: int = 20000
     agent: str | None = None  # agent checkpoint for the lecropfollow* methods (None: the shipped one)
+    options: tuple[tuple[str, Any], ...] = ()  # further keyword options of the method's policy factory
+    rrd: str | None = None  # record this run to a rerun file (one part for :func:`~lecrop_torchrl.viz.rerun_log.merge_runs`)
+    threads: int = 1  # torch and Mesa (llvmpipe) threads
 
 
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
@@ -76,34 +82,52 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     return out
 
 
-_POLICIES: dict[tuple[str, str | None], tuple[Any, Any]] = {}
+_POLICIES: dict[str, tuple[Any, Any]] = {}
+
+
+def _policy(job: Job):
+    """The job's policy and method spec, built once per process (the backbone and the agent load once)."""
+    from lecrop_torchrl.evaluation.methods import make_policy
+
+    options = {**dict(job.options), **({"checkpoint": job.agent} if job.agent else {})}
+    key = json.dumps([job.method, options], sort_keys=True, default=str)
+    if key not in _POLICIES:
+        _POLICIES[key] = make_policy(job.method, **options)
+    return _POLICIES[key]
 
 
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     # one core per run: Mesa's llvmpipe would otherwise start a render thread per CPU in every worker
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    os.environ.setdefault("LP_NUM_THREADS", str(job.threads))
     import torch
 
     from lecrop_torchrl.envs import load_scenario, make_env
     from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
-    from lecrop_torchrl.evaluation.methods import make_policy
 
     t0 = time.perf_counter()
-    torch.set_num_threads(1)
+    torch.set_num_threads(job.threads)
+    # seeded after the policy is built: building it (random init before the weights load) draws from the RNG,
+    # and only a worker's first job builds it
+    policy, spec = _policy(job)
     torch.manual_seed(job.seed)
     np.random.seed(job.seed % 2**32)
-    key = (job.method, job.agent)
-    if key not in _POLICIES:
-        _POLICIES[key] = make_policy(job.method, **({"checkpoint": job.agent} if job.agent else {}))
-    policy, spec = _POLICIES[key]
     if hasattr(policy, "reset"):
         policy.reset()
     scenario = load_scenario(job.scenario, **dict(job.overrides))
-    env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed,
-                   lane=job.lane, direction=job.direction, max_steps=None)
-    result = run_field_protocol(env, policy, max_steps=job.max_steps)
+    perception = job_perception(job)
+    env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=job.seed, lane=job.lane,
+                   direction=job.direction, max_steps=None, pixels=job.rrd is not None and perception != "none")
+    with contextlib.ExitStack() as stack:
+        on_step = None
+        if job.rrd is not None:
+            from lecrop_torchrl.viz.rerun_log import RolloutRecorder
+
+            recorder = stack.enter_context(RolloutRecorder(job.rrd))
+            recorder.start_run(job.index, env)
+            on_step = recorder.log_step
+        result = run_field_protocol(env, policy, max_steps=job.max_steps, on_step=on_step)
     record = result.to_json()
     record.update(experiment=job.experiment, method=job.method, index=job.index, seed=job.seed,
                   scenario=scenario.name, row_length=scenario.row_length)
@@ -151,8 +175,10 @@ def _job_key(job: Job) -> dict[str, Any]:
     """The job's fields and a digest of the weights it reads: a run is re-used only for the same weights, so a
     new agent re-runs the LeCropFollow jobs and keeps the baselines' runs."""
     key = dataclasses.asdict(job)
-    if key["agent"] is None:
-        del key["agent"]  # the shipped agent
+    for name, default in (("agent", None), ("options", ()), ("threads", 1)):
+        if key[name] == default:
+            del key[name]  # the defaults keep the keys of runs stored before these fields existed
+    del key["rrd"]  # where a recording goes does not change the run
     h = hashlib.sha256()
     for f in job_weights(job):
         st = f.stat() if f.is_file() else None
@@ -163,8 +189,8 @@ def _job_key(job: Job) -> dict[str, Any]:
 
 def _cached(cache_dir: Path | None, job: Job) -> dict[str, Any] | None:
     """The stored record of ``job`` if ``cache_dir`` holds one written for exactly this job."""
-    if cache_dir is None:
-        return None
+    if cache_dir is None or job.rrd is not None:
+        return None  # a job that records is always run: its recording is part of what it makes
     path = _job_file(cache_dir, job)
     try:
         stored = json.loads(path.read_text())

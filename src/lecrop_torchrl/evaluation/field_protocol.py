@@ -37,6 +37,13 @@ class RunResult:
         out.pop("path")
         return out
 
+    @classmethod
+    def from_record(cls, record: dict[str, Any]) -> RunResult:
+        """The result inside a run record (:meth:`to_json` plus other keys; ``path`` as a list of points)."""
+        fields = {f.name for f in dataclasses.fields(cls)} - {"path"}
+        path = record.get("path")
+        return cls(**{k: record[k] for k in fields}, path=None if path is None else np.asarray(path, float))
+
 
 def run_field_protocol(env, policy, *, max_steps: int = 20000, on_step=None,
                        rules: FailureRules | None = None) -> RunResult:

@@ -48,7 +48,7 @@ class LeCropFollowPolicy:
         if not path.is_file():
             raise CheckpointError(
                 f"LeCropFollow checkpoint {path} does not exist; train one with recipes/train_lecropfollow.py "
-                f"or pass method_options.checkpoint=<path to agent.pt>"
+                f"or pass +method_options.checkpoint=<path to agent.pt> to navigate.py"
             )
         self.checkpoint = path
         self.agent = agent_from_checkpoint(path)

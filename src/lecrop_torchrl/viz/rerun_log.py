@@ -17,6 +17,9 @@ Entities (world coordinates in metres, z up):
 Timelines: ``step`` (control steps, counting on across runs) and ``sim_time`` (seconds).
 The file is written to a temporary name and moved into place by :meth:`RolloutRecorder.close`, so a
 half-written ``.rrd`` never carries the final name. Open it with ``rerun <file>.rrd``.
+
+Runs recorded apart (one recorder per run, e.g. on worker processes, each counting ``step`` from 0) are
+joined by :func:`merge_runs` into the recording one recorder would have made of them in order.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import rerun as rr
 from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, CONTROL_TIMESTEP, FILTER_NEW, scale_action
 from lecrop_torchrl.envs.transforms import HEATMAP_OBS_SCALE
 
-__all__ = ["HEATMAP_CHANNELS", "RolloutRecorder", "imagined_paths"]
+__all__ = ["HEATMAP_CHANNELS", "RolloutRecorder", "imagined_paths", "merge_runs"]
 
 HEATMAP_CHANNELS = ("vp", "left_row", "right_row")
 HEATMAP_SHAPE = (3, 56, 80)
@@ -230,3 +233,54 @@ class RolloutRecorder:
         else:
             self.rec.disconnect()
             self._tmp.unlink(missing_ok=True)
+
+
+def merge_runs(parts: list[str | os.PathLike], path: str | os.PathLike, *,
+               application_id: str = "lecropfollow") -> Path:
+    """Join per-run recordings into one ``.rrd``, in order, with ``step`` and ``sim_time`` counting on across runs.
+
+    Each part is a :class:`RolloutRecorder` file of one run whose timelines start at 0; part ``k`` is shifted
+    by the steps of parts ``0..k-1``, so the result holds what one recorder logging the runs one after another
+    would. The static field comes from the first part. The chunks are compacted for the viewer (rerun's
+    ``OptimizationProfile.LIVE``: the recorder's one-row chunks cost ~1.6 kB each; ``make demo``'s recording
+    shrinks from 39 to 13 MiB) and written through a temporary name. (``rerun rrd merge`` joins files but
+    cannot shift their timelines.)
+    """
+    import uuid
+
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    from rerun.chunk import Chunk, LazyChunkStream, OptimizationProfile, RrdReader
+
+    def shifted_chunks():
+        offset = 0
+        for k, part in enumerate(parts):
+            last = -1
+            for chunk in RrdReader(str(part)).stream():
+                if chunk.is_static:
+                    if k == 0:
+                        yield chunk
+                    continue
+                batch = chunk.to_record_batch()
+                if "step" not in batch.schema.names:
+                    raise ValueError(f"{part}: chunk of {chunk.entity_path} has no 'step' timeline")
+                last = max(last, pc.max(batch.column("step")).as_py())
+                columns = dict(zip(batch.schema.names, batch.columns, strict=True))
+                columns["step"] = pc.add(columns["step"], offset)
+                if "sim_time" in columns:
+                    ns = pc.add(columns["sim_time"].cast(pa.int64()), round(offset * CONTROL_TIMESTEP * 1e9))
+                    columns["sim_time"] = ns.cast(batch.schema.field("sim_time").type)
+                yield from Chunk.from_record_batch(pa.RecordBatch.from_arrays(list(columns.values()), schema=batch.schema))
+            offset += last + 1
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        store = LazyChunkStream.from_iter(shifted_chunks()).collect(optimize=OptimizationProfile.LIVE)
+        store.write_rrd(tmp, application_id=application_id, recording_id=uuid.uuid4().hex)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    return path

@@ -31,7 +31,9 @@ from lecrop_torchrl.viz.rerun_log import merge_runs  # noqa: E402
 
 
 def navigate(cfg: DictConfig) -> dict:
-    scenario = load_scenario(cfg.scenario, **OmegaConf.to_container(cfg.overrides))
+    """Drive ``cfg.runs`` runs (``cfg.workers`` at once), write the summary, plot and recording; returns the summary."""
+    overrides = OmegaConf.to_container(cfg.overrides)
+    scenario = load_scenario(cfg.scenario, **overrides)
     if cfg.method not in METHODS:
         raise ValueError(f"unknown method {cfg.method!r}; available: {sorted(METHODS)}")
     perception = cfg.perception or METHODS[cfg.method].perception
@@ -44,7 +46,7 @@ def navigate(cfg: DictConfig) -> dict:
         parts = [str(rrd.with_name(f".{rrd.name}.run{i}.rrd")) for i in range(cfg.runs)]
     options = tuple(sorted(OmegaConf.to_container(cfg.method_options).items()))
     jobs = [Job("navigate", cfg.method, str(cfg.scenario), i, cfg.seed + i, scenario.lanes[i % len(scenario.lanes)],
-                -1 if (cfg.alternate_direction and i % 2) else 1, tuple(sorted(OmegaConf.to_container(cfg.overrides).items())), perception,
+                -1 if (cfg.alternate_direction and i % 2) else 1, tuple(sorted(overrides.items())), perception,
                 int(cfg.max_steps_per_run), options=options, rrd=parts[i], threads=int(cfg.threads))
             for i in range(cfg.runs)]
     t0 = time.time()

@@ -44,10 +44,12 @@ def navigate(cfg: DictConfig) -> dict:
     if cfg.rrd:
         rrd = Path(cfg.rrd)
         parts = [str(rrd.with_name(f".{rrd.name}.run{i}.rrd")) for i in range(cfg.runs)]
-    options = tuple(sorted(OmegaConf.to_container(cfg.method_options).items()))
+    options = OmegaConf.to_container(cfg.method_options)
+    agent = options.pop("checkpoint", None) if cfg.method.startswith("lecropfollow") else None  # Job.agent's field
+    options = tuple(sorted(options.items()))
     jobs = [Job("navigate", cfg.method, str(cfg.scenario), i, cfg.seed + i, scenario.lanes[i % len(scenario.lanes)],
                 -1 if (cfg.alternate_direction and i % 2) else 1, tuple(sorted(overrides.items())), perception,
-                int(cfg.max_steps_per_run), options=options, rrd=parts[i], threads=int(cfg.threads))
+                int(cfg.max_steps_per_run), agent, options=options, rrd=parts[i], threads=int(cfg.threads))
             for i in range(cfg.runs)]
     t0 = time.time()
     try:
@@ -63,7 +65,7 @@ def navigate(cfg: DictConfig) -> dict:
                         perception=perception, seed=cfg.seed, wall_time_s=round(time.time() - t0, 1),
                         workers=workers, method_options=OmegaConf.to_container(cfg.method_options))
     if cfg.method.startswith("lecropfollow"):
-        summary["checkpoint"] = str(cfg.method_options.get("checkpoint") or DEFAULT_CHECKPOINT)
+        summary["checkpoint"] = str(agent or DEFAULT_CHECKPOINT)
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
     if cfg.plot:
         _plot(scenario, jobs[0], results, os.path.join(cfg.out, "trajectory.png"))

@@ -3,6 +3,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
+import collections  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
@@ -17,3 +18,17 @@ SCENARIOS = ["train_cylinders", "field_flowering", "field_harvested", "gap_row"]
 @pytest.fixture
 def tasks_dir() -> Path:
     return TASKS
+
+
+def rrd_entities(path) -> tuple[dict[str, int], dict[str, int]]:
+    """Rows per entity of a rerun recording, and the last ``step`` of each entity that is not static."""
+    import rerun.chunk
+
+    rows: collections.Counter = collections.Counter()
+    last: dict[str, int] = {}
+    for chunk in rerun.chunk.RrdReader(str(path)).stream():
+        entity = str(chunk.entity_path)
+        rows[entity] += chunk.num_rows
+        if not chunk.is_static:
+            last[entity] = max(last.get(entity, -1), max(chunk.to_record_batch().column("step").to_pylist()))
+    return dict(rows), last

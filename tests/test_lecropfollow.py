@@ -1,13 +1,12 @@
 """LeCropFollow end to end: the shipped agent on backbone heatmaps, its ablation modes, the rerun view."""
 
-import collections
 import json
 import math
 
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT, TASKS
+from conftest import ROOT, TASKS, rrd_entities
 
 from lecrop_torchrl.envs import make_env
 from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, unscale_action
@@ -17,15 +16,6 @@ from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths, merge_
 from lecrop_torchrl.world_model import CheckpointError
 
 SHIPPED_MANIFEST = DEFAULT_CHECKPOINT.parent / "manifest.json"
-
-
-def _entity_rows(path) -> dict[str, int]:
-    import rerun.chunk
-
-    rows: collections.Counter = collections.Counter()
-    for chunk in rerun.chunk.RrdReader(str(path)).stream():
-        rows[str(chunk.entity_path)] += chunk.num_rows
-    return dict(rows)
 
 
 def test_imagined_paths_known_answer():
@@ -85,7 +75,7 @@ def test_short_lecropfollow_run_end_to_end_with_rrd(tmp_path):
         rec.start_run(0, env)
         result = run_field_protocol(env, policy, max_steps=40, on_step=rec.log_step)
     assert not (tmp_path / ".run.rrd.tmp").exists()
-    rows = _entity_rows(path)
+    rows = rrd_entities(path)[0]
     steps = result.steps
     assert steps == 40 or result.completed
     for entity in ["/world/robot", "/world/imagined/elites", "/world/imagined/chosen", "/plan/pred_reward",
@@ -119,7 +109,7 @@ def test_merge_runs_counts_the_timelines_on_across_runs(tmp_path):
         rec.disconnect()
     merged = merge_runs(parts, tmp_path / "all.rrd")
     assert merged.exists() and not (tmp_path / ".all.rrd.tmp").exists()
-    assert _entity_rows(merged) == {"/__properties": 1, "/world/plants": 1, "/action/v": 8}
+    assert rrd_entities(merged)[0] == {"/__properties": 1, "/world/plants": 1, "/action/v": 8}
     steps, times, values, plants = [], [], [], None
     for chunk in rerun.chunk.RrdReader(str(merged)).stream():
         batch = chunk.to_record_batch()

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, rrd_entities
 
 
 def _run(*args, cwd):
@@ -34,19 +34,6 @@ def test_navigate_oracle_crosses_the_gap(tmp_path):
 @pytest.mark.slow
 def test_navigate_on_worker_processes_drives_the_same_runs(tmp_path):
     """Runs carry their own seeds: two workers give the serial summary and the same recording, step for step."""
-    import collections
-
-    import rerun.chunk
-
-    def entities(path):
-        rows, last = collections.Counter(), collections.Counter()
-        for chunk in rerun.chunk.RrdReader(str(path)).stream():
-            rows[str(chunk.entity_path)] += chunk.num_rows
-            if not chunk.is_static:
-                last[str(chunk.entity_path)] = max(last[str(chunk.entity_path)],
-                                                   max(chunk.to_record_batch().column("step").to_pylist()))
-        return rows, last
-
     summaries, recordings = [], []
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
@@ -57,7 +44,7 @@ def test_navigate_on_worker_processes_drives_the_same_runs(tmp_path):
         summary = json.loads((out / "summary.json").read_text())
         assert summary["workers"] == workers
         summaries.append({k: v for k, v in summary.items() if k not in ("workers", "wall_time_s")})
-        recordings.append(entities(out / "r.rrd"))
+        recordings.append(rrd_entities(out / "r.rrd"))
         assert not list(out.glob(".r.rrd*"))  # the per-run parts are gone
     assert summaries[0] == summaries[1]
     assert recordings[0] == recordings[1]

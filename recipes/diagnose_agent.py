@@ -114,7 +114,7 @@ def probe(policy: LeCropFollowPolicy, cfg: DictConfig) -> tuple[float, float, in
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(int(cfg.seed))
-    policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT)
+    policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT, choice=cfg.choice)
     discount = float(policy.agent.cfg.discount)
     driven = []
     for k in range(int(cfg.episodes)):

@@ -26,13 +26,16 @@ def test_jobs_alternate_direction_and_cycle_lanes():
         jobs_for("nope", root=str(ROOT), runs=1, seed=0)
 
 
-def test_agent_option_reaches_only_the_lecropfollow_jobs_and_the_cache_key():
+def test_agent_options_reach_only_the_lecropfollow_jobs_and_the_cache_key():
     import lecrop_torchrl.evaluation.experiments as ex
 
-    jobs = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp", "lecropfollow_h1"], agent="x/best.pt")
+    jobs = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp", "lecropfollow_h1"], agent="x/best.pt",
+                    agent_options={"choice": "mean"})
     assert [j.agent for j in jobs] == [None, "x/best.pt"]
-    assert "agent" not in ex._job_key(jobs[0])
+    assert [j.options for j in jobs] == [(), (("choice", "mean"),)]
+    assert "agent" not in ex._job_key(jobs[0]) and "options" not in ex._job_key(jobs[0])
     assert ex._job_key(jobs[1])["agent"] == "x/best.pt"
+    assert ex._job_key(jobs[1])["options"] == [["choice", "mean"]]
 
 
 def test_cache_key_follows_only_the_weights_a_job_reads(tmp_path):

@@ -91,12 +91,13 @@ def plan(planner, td):
         return planner(td)
 
 
-def test_batched_planner_finds_each_envs_known_best_action():
+@pytest.mark.parametrize("choice", ["gumbel", "mean"])
+def test_batched_planner_finds_each_envs_known_best_action(choice):
     torch.manual_seed(0)
     agent = toy_agent(c=0.0, w=1.0, terminal=0.0)  # best action = z[1], per env
     pref = [-0.6, -0.1, 0.3, 0.8]
     for mode in ("full", "h1"):
-        out = plan(BatchedTdMpc2Planner(agent, mode=mode), obs(pref))
+        out = plan(BatchedTdMpc2Planner(agent, mode=mode, choice=choice), obs(pref))
         assert out["action"].shape == (4, 1)
         assert torch.allclose(out["action"].squeeze(-1), torch.tensor(pref), atol=0.08), (mode, out["action"])
 
@@ -144,6 +145,20 @@ def test_plan_outputs_are_consistent():
     assert match.any(-1).all()
     assert torch.allclose(out["action"], chosen[:, 0])
     assert out["next", "_tdmpc2_prev_mean"].shape == (3, H, 1)
+
+
+def test_mean_choice_executes_the_weighted_mean_of_the_elites():
+    """The paper's rule: the executed sequence is the MPPI-weighted average of the elites (and the warm start)."""
+    torch.manual_seed(1)
+    agent = toy_agent(c=0.0, w=1.0, terminal=0.0, temperature=0.5)
+    out = plan(BatchedTdMpc2Planner(agent, choice="mean"), obs([0.2, -0.5, 0.9]))
+    elites, weights = out[PLAN_KEYS["elite_actions"]], out[PLAN_KEYS["elite_weights"]]
+    chosen = out[PLAN_KEYS["chosen_actions"]]
+    assert torch.allclose(chosen, (weights[..., None, None] * elites).sum(1), atol=1e-5)
+    assert torch.allclose(out["action"], chosen[:, 0])
+    assert torch.allclose(out["next", "_tdmpc2_prev_mean"], chosen)
+    with pytest.raises(ValueError, match="choice"):
+        BatchedTdMpc2Planner(agent, choice="best")
 
 
 def test_warm_start_per_env_and_reset_on_is_init():

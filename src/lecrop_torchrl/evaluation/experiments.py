@@ -60,10 +60,12 @@ class Job:
 
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
              methods: Iterable[str] | None = None, perception: str | None = None,
-             max_steps: int = 20000, agent: str | None = None) -> list[Job]:
+             max_steps: int = 20000, agent: str | None = None,
+             agent_options: dict[str, Any] | None = None) -> list[Job]:
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
 
-    ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one.
+    ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
+    ``agent_options``: further options of their policy factory (e.g. ``{"choice": "mean"}``).
     """
     from lecrop_torchrl.envs import load_scenario
 
@@ -73,12 +75,14 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     path = os.path.join(root, scenario_file)
     scenario = load_scenario(path, **(overrides or {}))
     ov = tuple(sorted((overrides or {}).items()))
+    agent_opts = tuple(sorted((agent_options or {}).items()))
     out = []
     for method in methods or default_methods:
+        learned = method.startswith("lecropfollow")
         for i in range(runs):
             out.append(Job(experiment, method, path, i, seed + i, scenario.lanes[i % len(scenario.lanes)],
                            -1 if i % 2 else 1, ov, perception, int(max_steps),
-                           agent if method.startswith("lecropfollow") else None))
+                           agent if learned else None, agent_opts if learned else ()))
     return out
 
 

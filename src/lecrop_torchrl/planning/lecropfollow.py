@@ -40,10 +40,12 @@ class LeCropFollowPolicy:
         mode: ``"full"``, ``"h1"`` or ``"prior"``.
         bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.networks.SnapshotNetworks`).
         deterministic: plan without exploration noise (the evaluation setting).
+        choice: which elite sequence is executed, ``"gumbel"`` (TD-MPC2) or ``"mean"`` (the paper's
+            weighted mean of the elites); see :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`.
     """
 
     def __init__(self, checkpoint: str | os.PathLike = DEFAULT_CHECKPOINT, *, mode: str = "full",
-                 bf16: bool = False, deterministic: bool = True) -> None:
+                 bf16: bool = False, deterministic: bool = True, choice: str = "gumbel") -> None:
         path = Path(checkpoint)
         if not path.is_file():
             raise CheckpointError(
@@ -52,7 +54,7 @@ class LeCropFollowPolicy:
             )
         self.checkpoint = path
         self.agent = agent_from_checkpoint(path)
-        self.planner = BatchedTdMpc2Planner(self.agent, mode=mode, expose_plan=True, bf16=bf16)
+        self.planner = BatchedTdMpc2Planner(self.agent, mode=mode, expose_plan=True, bf16=bf16, choice=choice)
         self.planner.eval()
         self.mode = mode
         self.deterministic = deterministic
@@ -87,6 +89,7 @@ class LeCropFollowPolicy:
 
 
 def lecropfollow_policy(mode: str = "full", checkpoint: str | os.PathLike | None = None,
-                        bf16: bool = False, deterministic: bool = True) -> LeCropFollowPolicy:
+                        bf16: bool = False, deterministic: bool = True, choice: str = "gumbel") -> LeCropFollowPolicy:
     """Factory for :data:`lecrop_torchrl.evaluation.methods.METHODS`."""
-    return LeCropFollowPolicy(checkpoint or DEFAULT_CHECKPOINT, mode=mode, bf16=bf16, deterministic=deterministic)
+    return LeCropFollowPolicy(checkpoint or DEFAULT_CHECKPOINT, mode=mode, bf16=bf16, deterministic=deterministic,
+                              choice=choice)

@@ -25,7 +25,11 @@ extended here because the stock planner falls short for this project:
   ``fused=True`` runs the same snapshot in fp32 (a check of the layout); ``recipes/bench_agent.py``
   times them and checks how far each moves the actions;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
-  reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``.
+  reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``;
+* ``choice``: which elite sequence is executed. ``"gumbel"`` is TD-MPC2's (one elite drawn with
+  probability ∝ its MPPI weight); ``"mean"`` is the paper's ("the executed action is the
+  reward-weighted average of the top-K elite sequences", section "Planning with World Models"),
+  i.e. the last refit mean, which is also the warm start of the next step.
 
 Warm start: the fitted mean is written to ``("next", "_tdmpc2_prev_mean")`` and read back
 from ``"_tdmpc2_prev_mean"`` on the next step (use :meth:`make_tensordict_primer` on the
@@ -45,7 +49,10 @@ from ..world_model.agent import TdMpc2Agent
 from ..world_model.config import PLANNER_MODES, AgentConfig
 from .networks import ModuleNetworks, SnapshotNetworks
 
-__all__ = ["PLAN_KEYS", "BatchedTdMpc2Planner"]
+__all__ = ["CHOICES", "PLAN_KEYS", "BatchedTdMpc2Planner"]
+
+#: How the executed sequence is picked from the elites: TD-MPC2's Gumbel draw, or the paper's weighted mean.
+CHOICES = ("gumbel", "mean")
 
 #: Output keys written besides ``action`` and ``("next", "_tdmpc2_prev_mean")``.
 PLAN_KEYS = {
@@ -71,6 +78,8 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``, but no faster in fp32 on the CPUs
             measured: it is there to check the bf16 path's fused layout apart from its rounding).
             With ``bf16`` the networks are always a snapshot.
+        choice: ``"gumbel"`` (TD-MPC2: execute one elite drawn by its weight) or ``"mean"`` (the paper:
+            execute the weighted mean of the elites).
     """
 
     def __init__(
@@ -82,11 +91,14 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         expose_plan: bool = True,
         bf16: bool = False,
         fused: bool = False,
+        choice: str = "gumbel",
     ) -> None:
         cfg = cfg or agent.cfg
         mode = mode or cfg.planner_mode
         if mode not in PLANNER_MODES:
             raise ValueError(f"planner mode must be one of {PLANNER_MODES}, got {mode!r}")
+        if choice not in CHOICES:
+            raise ValueError(f"planner choice must be one of {CHOICES}, got {choice!r}")
         horizon = 1 if mode == "h1" else cfg.horizon
         super().__init__(
             agent.world_model,
@@ -104,6 +116,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             action_dim=agent.action_dim,
         )
         self.mode = mode
+        self.choice = choice
         self.prior_coef = float(cfg.prior_coef)
         self.expose_plan = expose_plan
         if expose_plan:
@@ -206,9 +219,12 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             mean = (w * elite_actions).sum(1) / (score.sum(1)[:, None, None] + 1e-9)
             std = ((w * (elite_actions - mean[:, None]).pow(2)).sum(1) / (score.sum(1)[:, None, None] + 1e-9)).sqrt()
             std = std.clamp(self.min_std, self.max_std)
-        gumbel = -torch.empty_like(score).exponential_().log()
-        choice = (score.log() + gumbel).argmax(1)  # [E]
-        chosen = elite_actions[torch.arange(E), choice]  # [E, H, A]
+        if self.choice == "mean":
+            chosen = mean
+        else:
+            gumbel = -torch.empty_like(score).exponential_().log()
+            pick = (score.log() + gumbel).argmax(1)  # [E]
+            chosen = elite_actions[torch.arange(E), pick]  # [E, H, A]
         action = chosen[:, 0]
         if explore:
             action = action + std[:, 0] * torch.randn_like(action)

@@ -38,6 +38,17 @@ def test_agent_options_reach_only_the_lecropfollow_jobs_and_the_cache_key():
     assert ex._job_key(jobs[1])["options"] == [["choice", "mean"]]
 
 
+def test_cache_key_names_the_elite_rule_a_lecropfollow_run_used():
+    """The default rule is spelt out (a changed default re-runs); TD-MPC2's draw keeps the keys stored before."""
+    import lecrop_torchrl.evaluation.experiments as ex
+    from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
+
+    plain, gumbel = (jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["lecropfollow"], agent_options=o)[0]
+                     for o in (None, {"choice": "gumbel"}))
+    assert ex._job_key(plain).get("options", []) == ([] if DEFAULT_CHOICE == "gumbel" else [["choice", DEFAULT_CHOICE]])
+    assert "options" not in ex._job_key(gumbel)
+
+
 def test_cache_key_follows_only_the_weights_a_job_reads(tmp_path):
     """A new agent changes the LeCropFollow jobs' keys and not CF++'s (backbone) or CROW's (no weights)."""
     import lecrop_torchrl.evaluation.experiments as ex

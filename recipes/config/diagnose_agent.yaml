@@ -2,7 +2,7 @@
 checkpoint: null            # null: the shipped agent (checkpoints/lecropfollow/agent.pt)
 scenario: tasks/train_cylinders.yaml
 perception: analytic        # analytic | backbone
-choice: gumbel              # gumbel (TD-MPC2: one elite drawn by weight) | mean (the paper: weighted mean of the elites)
+choice: mean                # mean (the paper: weighted mean of the elites, navigation's default) | gumbel (TD-MPC2: one elite drawn by weight)
 episodes: 2
 max_steps: 300
 probe_episodes: 6

@@ -175,10 +175,27 @@ def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
+def _run_options(job: Job) -> tuple[tuple[str, Any], ...]:
+    """The policy options a run used, as its cache key names them.
+
+    A LeCropFollow run's elite rule is spelt out even when the job leaves it to the policy's default, so a
+    changed default never re-uses old runs; TD-MPC2's draw, which every run stored before the option existed
+    used, is left out, so those runs keep their keys.
+    """
+    options = dict(job.options)
+    if job.method.startswith("lecropfollow"):
+        from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
+
+        options.setdefault("choice", DEFAULT_CHOICE)
+        if options["choice"] == "gumbel":
+            del options["choice"]
+    return tuple(sorted(options.items()))
+
+
 def _job_key(job: Job) -> dict[str, Any]:
     """The job's fields and a digest of the weights it reads: a run is re-used only for the same weights, so a
     new agent re-runs the LeCropFollow jobs and keeps the baselines' runs."""
-    key = dataclasses.asdict(job)
+    key = dataclasses.asdict(dataclasses.replace(job, options=_run_options(job)))
     for name, default in (("agent", None), ("options", ()), ("threads", 1)):
         if key[name] == default:
             del key[name]  # the defaults keep the keys of runs stored before these fields existed

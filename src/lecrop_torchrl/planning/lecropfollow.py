@@ -5,7 +5,8 @@
 H-step MPPI), ``h1`` (L2, one-step MPPI) or ``prior`` (L1, the policy prior alone). Unlike inside the
 training collector, the field protocol has no TorchRL primer carrying the warm start from step to
 step, so the policy keeps the fitted mean itself and drops it where ``is_init`` is true (env reset,
-including the field protocol's reset after a collision).
+including the field protocol's reset after a collision). It executes the paper's reward-weighted mean of
+the elite sequences (``choice="mean"``), not TD-MPC2's Gumbel draw among them, which training keeps.
 
 Besides ``action`` and the planner's ``("planner", ...)`` keys it writes ``("planner",
 "pred_reward")`` and ``("planner", "pred_value")``: the world model's predicted reward
@@ -25,10 +26,15 @@ from ..world_model.checkpoint import CheckpointError, agent_from_checkpoint
 from ..world_model.math import two_hot_decode
 from .mppi import BatchedTdMpc2Planner
 
-__all__ = ["DEFAULT_CHECKPOINT", "LeCropFollowPolicy", "lecropfollow_policy"]
+__all__ = ["DEFAULT_CHECKPOINT", "DEFAULT_CHOICE", "LeCropFollowPolicy", "lecropfollow_policy"]
 
 #: The agent ``make demo`` and ``navigate.py method=lecropfollow*`` use unless told otherwise.
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "checkpoints" / "lecropfollow" / "agent.pt"
+
+#: The executed sequence when navigating: the paper's reward-weighted mean of the elites (session 11, 12 + 12 field
+#: runs: 0.25 / 0.9 collisions per flowering / harvested run against 1.2 / 2.2 with TD-MPC2's Gumbel draw;
+#: docs/lecropfollow.md)
+DEFAULT_CHOICE = "mean"
 
 
 class LeCropFollowPolicy:
@@ -40,12 +46,12 @@ class LeCropFollowPolicy:
         mode: ``"full"``, ``"h1"`` or ``"prior"``.
         bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.networks.SnapshotNetworks`).
         deterministic: plan without exploration noise (the evaluation setting).
-        choice: which elite sequence is executed, ``"gumbel"`` (TD-MPC2) or ``"mean"`` (the paper's
-            weighted mean of the elites); see :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`.
+        choice: which elite sequence is executed: ``"mean"`` (the paper's weighted mean of the elites) or
+            ``"gumbel"`` (TD-MPC2's draw, what training uses); see :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`.
     """
 
     def __init__(self, checkpoint: str | os.PathLike = DEFAULT_CHECKPOINT, *, mode: str = "full",
-                 bf16: bool = False, deterministic: bool = True, choice: str = "gumbel") -> None:
+                 bf16: bool = False, deterministic: bool = True, choice: str = DEFAULT_CHOICE) -> None:
         path = Path(checkpoint)
         if not path.is_file():
             raise CheckpointError(
@@ -89,7 +95,8 @@ class LeCropFollowPolicy:
 
 
 def lecropfollow_policy(mode: str = "full", checkpoint: str | os.PathLike | None = None,
-                        bf16: bool = False, deterministic: bool = True, choice: str = "gumbel") -> LeCropFollowPolicy:
+                        bf16: bool = False, deterministic: bool = True,
+                        choice: str = DEFAULT_CHOICE) -> LeCropFollowPolicy:
     """Factory for :data:`lecrop_torchrl.evaluation.methods.METHODS`."""
     return LeCropFollowPolicy(checkpoint or DEFAULT_CHECKPOINT, mode=mode, bf16=bf16, deterministic=deterministic,
                               choice=choice)

@@ -26,7 +26,7 @@ from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
 from lecrop_torchrl.evaluation.experiments import Job, run_jobs  # noqa: E402
 from lecrop_torchrl.evaluation.field_protocol import RunResult, summarize, write_json_atomic  # noqa: E402
 from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
-from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT  # noqa: E402
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, DEFAULT_CHOICE  # noqa: E402
 from lecrop_torchrl.viz.rerun_log import merge_runs  # noqa: E402
 
 
@@ -66,6 +66,7 @@ def navigate(cfg: DictConfig) -> dict:
                         workers=workers, method_options=OmegaConf.to_container(cfg.method_options))
     if cfg.method.startswith("lecropfollow"):
         summary["checkpoint"] = str(agent or DEFAULT_CHECKPOINT)
+        summary["choice"] = dict(options).get("choice", DEFAULT_CHOICE)  # the elite rule the runs executed
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
     if cfg.plot:
         _plot(scenario, jobs[0], results, os.path.join(cfg.out, "trajectory.png"))

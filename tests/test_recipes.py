@@ -42,7 +42,7 @@ def test_navigate_on_worker_processes_drives_the_same_runs(tmp_path):
                     "+overrides.row_length=2.5", "plot=false", f"out={out}", f"rrd={out / 'r.rrd'}", cwd=tmp_path)
         assert proc.returncode == 0, proc.stderr[-2000:]
         summary = json.loads((out / "summary.json").read_text())
-        assert summary["workers"] == workers
+        assert summary["workers"] == workers and summary["choice"] == "mean"  # the paper's elite mean by default
         summaries.append({k: v for k, v in summary.items() if k not in ("workers", "wall_time_s")})
         recordings.append(rrd_entities(out / "r.rrd"))
         assert not list(out.glob(".r.rrd*"))  # the per-run parts are gone

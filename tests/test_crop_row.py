@@ -197,9 +197,60 @@ def test_body_stays_level_when_driving_off_on_flat_ground():
     for _ in range(45):  # 2.25 s, before the random start heading brings a row within reach
         env.step(np.array([1.0, 0.0]))
         pitch.append(np.degrees(env.physics.roll_pitch()[1]))
-    assert np.abs(pitch).max() < 8.0  # (unloaded 400 N/m springs: 13 deg)
+    assert np.abs(pitch).max() < 9.0  # 8.3 deg at 0.15 s (unloaded 400 N/m springs: 13 deg)
     assert np.abs(pitch[30:]).max() < 1.0  # cruising: level, the pitch mode damped
     assert env.physics.body_velocity()[0] > 0.85  # and it does drive off
+
+
+def _heading_change(env, action, steps):
+    """Yaw turned (rad) and the filtered command's integral over ``steps`` control steps of ``action``."""
+    import math
+
+    from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP
+
+    env.reset()
+    yaw0, commanded = env.physics.robot_pose()[2], 0.0
+    for _ in range(steps):
+        commanded += env.step(np.array(action)).observation["command"][1] * CONTROL_TIMESTEP
+    return math.remainder(env.physics.robot_pose()[2] - yaw0, 2 * math.pi), commanded
+
+
+@pytest.mark.parametrize("name", ["train_cylinders", "gap_row"])
+def test_start_from_rest_turns_as_commanded(name):
+    """Driving off from rest the body turns by what the wheels are told, within 0.2 rad after 1 s (measured
+    max 0.10 rad). Without the motors' reflected inertia on the wheel hinges, the near-massless wheels spun up
+    in the air and landed slipping, and the first second turned the body 0.4-0.5 rad off the command."""
+    from lecrop_torchrl.envs.crop_row import make_environment
+
+    for direction in (1, -1):
+        env = make_environment(TASKS / f"{name}.yaml", seed=0, direction=direction)
+        for turn in (-0.3, 0.0, 0.3):
+            yaw, commanded = _heading_change(env, (1.0, turn), 20)
+            assert abs(yaw - commanded) < 0.2, (direction, turn, yaw, commanded)
+
+
+@pytest.mark.parametrize("command", [(0.5, 0.9), (0.9, 0.5), (0.9, 0.0)])
+def test_wheels_follow_unicycle_commands(command):
+    """On flat ground the body's speed and yaw rate settle within 10 % (0.05 rad/s) of a held command
+    (measured after 1.5 s: (0.49, 0.89), (0.89, 0.50), (0.89, 0.00))."""
+    from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, make_environment
+
+    env = make_environment(TASKS / "train_cylinders.yaml", seed=0)
+    env.task.grace_steps = 10**6  # circles cross the rows: no collisions, no lane exits ...
+    lo, hi = env.task._streamer.plant_range
+    env.physics.model.geom_contype[lo:hi] = env.physics.model.geom_conaffinity[lo:hi] = 0  # ... plants are ghosts
+    env.reset()
+    action = unscale_action(np.array(command))
+    poses = []
+    for _ in range(60):
+        env.step(action)
+        poses.append(env.physics.robot_pose())
+    p = np.array(poses[30:])
+    span = (len(p) - 1) * CONTROL_TIMESTEP
+    speed = np.hypot(*np.diff(p[:, :2], axis=0).T).sum() / span
+    yaw_rate = (np.unwrap(p[:, 2])[-1] - p[0, 2]) / span
+    assert speed == pytest.approx(command[0], rel=0.1)
+    assert yaw_rate == pytest.approx(command[1], rel=0.1, abs=0.05)
 
 
 def test_reverse_direction_frames():

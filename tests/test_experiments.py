@@ -66,6 +66,19 @@ def test_cache_key_follows_only_the_weights_a_job_reads(tmp_path):
     assert ex.job_weights(jobs[1]) == [] and cfpp_a != crow_a
 
 
+def test_run_key_names_the_robot(monkeypatch):
+    """A run driven by another robot (here another wheel-speed gain) is never re-used: its key differs."""
+    import lecrop_torchrl.envs.crop_row as crop_row
+    import lecrop_torchrl.evaluation.experiments as ex
+
+    job = jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["crow"])[0]
+    before = ex._job_key(job)
+    monkeypatch.setattr(crop_row, "SLIP_COMPENSATION", crop_row.SLIP_COMPENSATION + 0.1)
+    after = ex._job_key(job)
+    assert before["robot"] != after["robot"]
+    assert {k: v for k, v in before.items() if k != "robot"} == {k: v for k, v in after.items() if k != "robot"}
+
+
 def _strip(records):
     return [{k: v for k, v in r.items() if k not in ("path", "compute_s")} for r in records]  # timing differs
 

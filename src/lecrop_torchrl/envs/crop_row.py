@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import hashlib
 import math
 from pathlib import Path
 
@@ -47,7 +48,7 @@ V_RANGE = (0.1, 1.0)  # m/s
 OMEGA_RANGE = (-0.9, 0.9)  # rad/s
 FILTER_NEW = 0.3  # a~_t = 0.3 a_t + 0.7 a~_{t-1}
 COLLISION_KINDS = ("none", "plant", "lane")
-SLIP_COMPENSATION = 1.2  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
+SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
 STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
 
 
@@ -75,6 +76,13 @@ def unscale_action(cmd: np.ndarray) -> np.ndarray:
     a0 = 2.0 * (cmd[..., 0] - V_RANGE[0]) / (V_RANGE[1] - V_RANGE[0]) - 1.0
     a1 = 2.0 * (cmd[..., 1] - OMEGA_RANGE[0]) / (OMEGA_RANGE[1] - OMEGA_RANGE[0]) - 1.0
     return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
+
+
+def dynamics_digest(robot: RobotSpec = ROBOT) -> str:
+    """A short digest of what sets the robot's motion: its spec, the command range, filter and wheel-speed gain.
+    Evaluation caches key their runs on it, so a changed robot never re-uses runs driven by the old one."""
+    spec = repr((robot, V_RANGE, OMEGA_RANGE, FILTER_NEW, SLIP_COMPENSATION, CONTROL_TIMESTEP))
+    return hashlib.sha256(spec.encode()).hexdigest()[:12]
 
 
 def paper_reward(cmd: np.ndarray, prev_cmd: np.ndarray, collided: bool, v_target: float,

@@ -60,6 +60,7 @@ class RobotSpec:
     caster_damping: float = 40.0  # N s/m
     wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
     wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
+    wheel_armature: float = 0.02  # kg m^2: the gear motor's rotor inertia reflected onto each wheel hinge
     camera: CameraModel = CameraModel()
 
     @property
@@ -129,7 +130,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     for name, side in (("left", 1), ("right", -1)):
         wheels.append(f"""
       <body name="wheel_{name}" pos="0 {side * r.track / 2} 0">
-        <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="0.02"/>
+        <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="0.02" armature="{r.wheel_armature}"/>
         <geom name="wheel_{name}" type="cylinder" size="{r.wheel_radius} {r.wheel_width / 2}" euler="1.5708 0 0"
               mass="{r.wheel_mass}" group="2" contype="{WHEEL}" conaffinity="{GROUND}" friction="1.0 0.02 0.001"
               material="tyre"/>

@@ -193,8 +193,11 @@ def _run_options(job: Job) -> tuple[tuple[str, Any], ...]:
 
 
 def _job_key(job: Job) -> dict[str, Any]:
-    """The job's fields and a digest of the weights it reads: a run is re-used only for the same weights, so a
-    new agent re-runs the LeCropFollow jobs and keeps the baselines' runs."""
+    """The job's fields, a digest of the weights it reads and one of the robot's dynamics: a run is re-used
+    only for the same weights and robot, so a new agent re-runs the LeCropFollow jobs and keeps the baselines'
+    runs, and a changed robot re-runs them all."""
+    from lecrop_torchrl.envs.crop_row import dynamics_digest
+
     key = dataclasses.asdict(dataclasses.replace(job, options=_run_options(job)))
     for name, default in (("agent", None), ("options", ()), ("threads", 1)):
         if key[name] == default:
@@ -205,6 +208,7 @@ def _job_key(job: Job) -> dict[str, Any]:
         st = f.stat() if f.is_file() else None
         h.update(f.name.encode() + (_file_sha256(f.resolve(), st.st_mtime_ns, st.st_size) if st else "missing").encode())
     key["weights"] = h.hexdigest()[:16]
+    key["robot"] = dynamics_digest()
     return json.loads(json.dumps(key))  # tuples -> lists, as read back from JSON
 
 

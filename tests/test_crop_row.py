@@ -280,3 +280,34 @@ def test_parallel_env():
     assert td["observation"].shape == (2, 5, 13442)
     assert not torch.equal(td["observation"][0], td["observation"][1])  # workers are seeded apart
     env.close()
+
+
+def test_robot_and_world_physics_come_from_their_specs():
+    """The simulated robot reads its numbers from ``RobotSpec`` / ``WorldPhysics`` (so ``dynamics_digest``, the
+    evaluation cache's robot key, covers them): a changed spec changes the compiled model and the digest."""
+    import dataclasses
+
+    import mujoco
+
+    from lecrop_torchrl.envs.crop_row import dynamics_digest
+    from lecrop_torchrl.envs.crop_row_mjcf import ROBOT, WORLD_PHYSICS, build_mjcf
+    from lecrop_torchrl.envs.field import terrain_heights
+    from lecrop_torchrl.envs.scenario import load_scenario
+
+    robot = dataclasses.replace(ROBOT, wheel_damping=0.03, wheel_speed_limit=18.0, tyre_friction=(0.8, 0.01, 0.002),
+                                caster_mass=0.3, caster_drop=0.015)
+    world = dataclasses.replace(WORLD_PHYSICS, timestep=0.004, integrator="RK4", cone="elliptic",
+                                ground_friction=(0.7, 0.03, 0.002))
+    scenario = load_scenario(TASKS / "gap_row.yaml")
+    m = mujoco.MjModel.from_xml_string(build_mjcf(scenario, terrain_heights(scenario), 4, 4, robot=robot, world=world))
+    wheel = m.joint("wheel_left")
+    assert m.dof_damping[wheel.dofadr[0]] == pytest.approx(0.03)
+    np.testing.assert_allclose(m.geom("wheel_left").friction, [0.8, 0.01, 0.002])
+    np.testing.assert_allclose(m.geom("ground").friction, [0.7, 0.03, 0.002])
+    assert m.body("caster_front").mass[0] == pytest.approx(0.3)
+    assert m.joint("caster_front").range[0] == pytest.approx(-0.015)
+    np.testing.assert_allclose(m.actuator("wheel_left").ctrlrange, [-18.0, 18.0])
+    assert m.opt.timestep == pytest.approx(0.004)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    digests = {dynamics_digest(), dynamics_digest(robot=robot), dynamics_digest(world=world)}
+    assert len(digests) == 3

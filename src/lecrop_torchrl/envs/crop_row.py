@@ -30,7 +30,9 @@ from lecrop_torchrl.envs.crop_row_mjcf import (
     HIDDEN_GROUP,
     PARKED_Z,
     ROBOT,
+    WORLD_PHYSICS,
     RobotSpec,
+    WorldPhysics,
     build_mjcf,
     slot_counts,
     terrain_tiles,
@@ -78,10 +80,12 @@ def unscale_action(cmd: np.ndarray) -> np.ndarray:
     return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
 
 
-def dynamics_digest(robot: RobotSpec = ROBOT) -> str:
-    """A short digest of what sets the robot's motion: its spec, the command range, filter and wheel-speed gain.
-    Evaluation caches key their runs on it, so a changed robot never re-uses runs driven by the old one."""
-    spec = repr((robot, V_RANGE, OMEGA_RANGE, FILTER_NEW, SLIP_COMPENSATION, CONTROL_TIMESTEP))
+def dynamics_digest(robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
+    """A short digest of what sets the robot's motion: its spec, the world's physics settings, the command
+    range, filter and wheel-speed gain. Evaluation caches key their runs on it, so a changed robot never
+    re-uses runs driven by the old one. Every number of the robot and of ``<option>`` in :func:`build_mjcf`
+    comes from ``robot`` or ``world`` (tested), so none escapes the digest."""
+    spec = repr((robot, world, V_RANGE, OMEGA_RANGE, FILTER_NEW, SLIP_COMPENSATION, CONTROL_TIMESTEP))
     return hashlib.sha256(spec.encode()).hexdigest()[:12]
 
 

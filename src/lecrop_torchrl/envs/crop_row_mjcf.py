@@ -61,6 +61,12 @@ class RobotSpec:
     wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
     wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
     wheel_armature: float = 0.02  # kg m^2: the gear motor's rotor inertia reflected onto each wheel hinge
+    wheel_damping: float = 0.02  # N m s/rad, the wheel hinges' viscous friction
+    wheel_speed_limit: float = 20.0  # rad/s, the velocity actuators' control range
+    tyre_friction: tuple[float, float, float] = (1.0, 0.02, 0.001)  # sliding, torsional, rolling
+    caster_mass: float = 0.2
+    caster_lift: float = 0.008  # m the casters' bodies are built above ground contact (the springs push them down)
+    caster_drop: float = 0.02  # m a caster can fall (the slide's lower stop)
     camera: CameraModel = CameraModel()
 
     @property
@@ -70,6 +76,19 @@ class RobotSpec:
 
 
 ROBOT = RobotSpec()
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldPhysics:
+    """The simulation settings that, with the :class:`RobotSpec`, set how the robot moves."""
+
+    timestep: float = 0.005  # s per physics step
+    integrator: str = "implicitfast"
+    cone: str = "pyramidal"
+    ground_friction: tuple[float, float, float] = (0.9, 0.02, 0.001)  # sliding, torsional, rolling
+
+
+WORLD_PHYSICS = WorldPhysics()
 
 _GROUND_RGB = {
     "cylinders": ("0.55 0.55 0.52", "0.5 0.5 0.47"),
@@ -86,9 +105,10 @@ def slot_counts(scenario: Scenario, window: float, n_rows: int) -> tuple[int, in
 
 
 def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_leaf_slots: int,
-               robot: RobotSpec = ROBOT, timestep: float = 0.005) -> str:
+               robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
     """The MJCF XML string for ``scenario`` with the given terrain height map and slot counts."""
     r = robot
+    ground_friction = " ".join(map(str, world.ground_friction))
     g1, g2 = _GROUND_RGB[scenario.stage]
     x0, x1, y0, y1 = terrain_extent(scenario)
     flat = not np.any(heights)
@@ -97,7 +117,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
         ground_asset = ""
         ground = (f'<geom name="ground" type="plane" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
                   f'size="{(x1 - x0) / 2} {(y1 - y0) / 2} 0.1" material="ground" '
-                  f'contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>')
+                  f'contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="{ground_friction}"/>')
     else:
         # One height field for contacts, never drawn, and the same surface cut into render tiles (no contacts),
         # each also in a coarse far version: ``Physics.render_front`` culls tiles outside the camera's view
@@ -108,7 +128,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
         zsize = max(hmax, 1e-3)
         assets = [f'<hfield name="terrain" nrow="{ny}" ncol="{nx}" size="{(x1 - x0) / 2} {(y1 - y0) / 2} {zsize} 0.1"/>']
         geoms = [f'<geom name="ground" type="hfield" hfield="terrain" pos="{(x0 + x1) / 2} {(y0 + y1) / 2} 0" '
-                 f'group="{HIDDEN_GROUP}" contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="0.9 0.02 0.001"/>']
+                 f'group="{HIDDEN_GROUP}" contype="{GROUND}" conaffinity="{WHEEL | CHASSIS}" friction="{ground_friction}"/>']
         for k, (r0, r1, c0, c1) in enumerate(terrain_tiles(heights.shape)):
             assets.append(f'<hfield name="terrain_tile{k}" nrow="{r1 - r0 + 1}" ncol="{c1 - c0 + 1}" '
                           f'size="{(c1 - c0) * dx / 2} {(r1 - r0) * dy / 2} {zsize} 0.1"/>')
@@ -130,10 +150,10 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     for name, side in (("left", 1), ("right", -1)):
         wheels.append(f"""
       <body name="wheel_{name}" pos="0 {side * r.track / 2} 0">
-        <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="0.02" armature="{r.wheel_armature}"/>
+        <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="{r.wheel_damping}" armature="{r.wheel_armature}"/>
         <geom name="wheel_{name}" type="cylinder" size="{r.wheel_radius} {r.wheel_width / 2}" euler="1.5708 0 0"
-              mass="{r.wheel_mass}" group="2" contype="{WHEEL}" conaffinity="{GROUND}" friction="1.0 0.02 0.001"
-              material="tyre"/>
+              mass="{r.wheel_mass}" group="2" contype="{WHEEL}" conaffinity="{GROUND}"
+              friction="{' '.join(map(str, r.tyre_friction))}" material="tyre"/>
       </body>""")
     for name, cx in (("front", r.caster_x), ("rear", -r.caster_x)):
         # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body, on a
@@ -141,14 +161,14 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
         # ground (the wheels spun in the air in a dip); soft unloaded springs let the wheels' torque reaction tip
         # the body by 13 deg (docs/design.md has the grid behind these springs).
         wheels.append(f"""
-      <body name="caster_{name}" pos="{cx} 0 {r.caster_radius - r.body_z + 0.008}">
-        <joint name="caster_{name}" type="slide" axis="0 0 1" range="-0.02 {r.caster_travel}"
+      <body name="caster_{name}" pos="{cx} 0 {r.caster_radius - r.body_z + r.caster_lift}">
+        <joint name="caster_{name}" type="slide" axis="0 0 1" range="{-r.caster_drop} {r.caster_travel}"
                stiffness="{r.caster_stiffness}" springref="{-r.caster_preload}" damping="{r.caster_damping}"/>
-        <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" mass="0.2" condim="1" group="2"
+        <geom name="caster_{name}" type="sphere" size="{r.caster_radius}" mass="{r.caster_mass}" condim="1" group="2"
               contype="{WHEEL}" conaffinity="{GROUND}" material="tyre"/>
       </body>""")
     actuators = "\n".join(
-        f'<velocity name="wheel_{n}" joint="wheel_{n}" kv="{r.wheel_kv}" ctrlrange="-20 20" '
+        f'<velocity name="wheel_{n}" joint="wheel_{n}" kv="{r.wheel_kv}" ctrlrange="{-r.wheel_speed_limit} {r.wheel_speed_limit}" '
         f'forcerange="{-r.wheel_torque} {r.wheel_torque}" forcelimited="true"/>'
         for n in WHEELS)
     sensors = "\n".join(f'<jointvel name="wheel_{n}" joint="wheel_{n}"/>' for n in WHEELS)
@@ -162,7 +182,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     return f"""
 <mujoco model="crop_row_{scenario.stage}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep}" integrator="implicitfast" cone="pyramidal"/>
+  <option timestep="{world.timestep}" integrator="{world.integrator}" cone="{world.cone}"/>
   <statistic extent="10" center="0 0 0.5"/>  <!-- fixes the clip planes: znear 4 cm, zfar 60 m -->
   <size memory="20M"/>
   <visual>

@@ -10,6 +10,11 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
   components built by TorchRL's own TD-MPC2 factories;
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
+* ``gflop`` / ``floor_ms`` per figure: the matrix-product FLOPs of one call of ours in fp32 (counted by
+  torch's ``FlopCounterMode``) and the time they take at this machine's own fp32 matrix-product rate
+  (``machine.gemm_gflops``, a 1024³ product on the same threads): a lower bound no fp32 implementation of
+  the same computation beats here. ``goal_ms`` and ``goal_within_floor`` say whether the issue's goal is
+  reachable on this CPU at all;
 * ``equivalence``: the bf16 planner's actions against fp32's on the same states and seeds, beside
   fp32's own seed-to-seed spread (the stated tolerance: bf16 must not move actions more than re-seeding
   fp32 does), and the same snapshot in fp32 (``fused=True``) against the modules (within 1e-3: the
@@ -29,6 +34,8 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict
+from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils.flop_counter import flop_registry
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import TdMpc2Planner
 from torchrl.objectives import TdMpc2Loss
@@ -75,6 +82,50 @@ def median_ms(fn, reps: int, warmup: int = 2) -> float:
         fn()
         times.append((time.perf_counter() - t) * 1e3)
     return statistics.median(times)
+
+
+class _FlopCount(TorchDispatchMode):
+    """Sums torch's own FLOP formulas (``flop_counter.flop_registry``: mm, addmm, bmm, baddbmm, ...) over the ops
+    a call dispatches. Written here instead of using ``FlopCounterMode`` because that one's module tracker tests
+    modules for membership in a weak set, which calls ``bool()`` on the planner's tensordict parameters and
+    raises."""
+
+    def __init__(self):
+        super().__init__()
+        self.flops = 0
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        out = func(*args, **kwargs)
+        formula = flop_registry.get(func._overloadpacket)
+        if formula is not None:
+            self.flops += formula(*args, **kwargs, out_val=out)
+        return out
+
+
+def matmul_flops(fn) -> float:
+    """FLOPs of the matrix products in one call of ``fn`` (forward and, where ``fn`` runs it, backward)."""
+    with _FlopCount() as counter:
+        fn()
+    return float(counter.flops)
+
+
+def gemm_gflops(reps: int) -> float:
+    """This machine's fp32 matrix-product rate (GFLOP/s) on a 1024³ product with the current thread count."""
+    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
+    return 2 * 1024**3 / median_ms(lambda: a @ b, reps) / 1e6
+
+
+#: the issue's goals (ms) for the figures that have one
+GOALS = {"plan_b1": 20.0, "update": 150.0}
+
+
+def _add_floor(row: dict[str, Any], flops: float, rate: float, goal: float | None) -> None:
+    row["gflop"] = flops / 1e9
+    row["floor_ms"] = flops / rate / 1e6
+    if goal is not None:
+        row["goal_ms"] = goal
+        row["goal_within_floor"] = row["floor_ms"] <= goal
 
 
 def build_stock(cfg: AgentConfig, obs_dim: int, action_dim: int):
@@ -214,6 +265,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     p16 = BatchedTdMpc2Planner(ours, expose_plan=True, bf16=True)
     stock = stock_planner(cfg, wm, pi, q, A)
     figures: dict[str, Any] = {"plan": {}, "update": {}}
+    rate = gemm_gflops(reps)
     for batch in (1, 16):
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
@@ -223,6 +275,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
         }
         row["speedup_fp32_vs_stock"] = row["stock"] / row["ours_fp32"]
         row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
+        _add_floor(row, matmul_flops(lambda td=td: p32(td.clone())), rate, GOALS.get(f"plan_b{batch}"))
         figures["plan"][f"b{batch}"] = row
     B = int(opts["update_batch"])
     batch = _batch(B, cfg.horizon, D, A)
@@ -235,11 +288,13 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     }
     row["speedup_vs_stock"] = row["stock"] / row["ours"]
     row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
+    _add_floor(row, matmul_flops(lambda: learner.update(batch)), rate, GOALS["update"])
     figures["update"][f"b{B}_h{cfg.horizon}"] = row
     figures["equivalence"] = equivalence(opts)
     figures["machine"] = {
         "cpu": _cpu_name(),
-        "native_bf16": native_bf16(),  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
+        "native_bf16": native_bf16(),
+        "gemm_gflops": rate,  # fp32, 1024³ product, torch_threads threads  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,
         "python": platform.python_version(),
@@ -263,14 +318,23 @@ def _cpu_name() -> str:
     return platform.processor()
 
 
+def _floor_cells(r: dict[str, Any]) -> str:
+    goal = f"{r['goal_ms']:.0f}" if "goal_ms" in r else "-"
+    return f"{r['gflop']:>8.2f}{r['floor_ms']:>10.1f}{goal:>7}"
+
+
 def format_table(fig: dict[str, Any]) -> str:
-    lines = [f"machine: {fig['machine']}", "", f"{'figure':<22}{'ours fp32':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"]
+    lines = [f"machine: {fig['machine']}", "",
+             f"{'figure':<22}{'ours fp32':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"
+             f"{'GFLOP':>8}{'floor':>10}{'goal':>7}"]
     for k, r in fig["plan"].items():
         lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
-                     f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
+                     f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}{_floor_cells(r)}")
     for k, r in fig["update"].items():
         lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
-                     f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}")
+                     f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}{_floor_cells(r)}")
+    lines.append(f"floor = matrix-product GFLOP of one fp32 call at this machine's measured fp32 product rate "
+                 f"({fig['machine']['gemm_gflops']:.0f} GFLOP/s): no fp32 implementation beats it here")
     e = fig["equivalence"]
     lines.append(f"fp32 snapshot vs modules actions (same seeds): max |Δa| {e['action_max_abs_diff_fp32_snapshot_vs_modules']:.2e}"
                  f" -> {'PASS' if e['snapshot_passed'] else 'FAIL'} (tolerance 1e-3)")

@@ -161,3 +161,14 @@ def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():
     assert use_bf16(True) is True and use_bf16(False) is False
     with pytest.raises(ValueError, match="expected true, false or auto"):
         use_bf16("yes")
+
+
+def test_bench_counts_matrix_product_flops():
+    """The agent bench's FLOP floor counts what a layer's forward and backward multiply (2·B·I·O each product)."""
+    sys.path.insert(0, str(ROOT / "recipes"))
+    import torch
+    from bench_agent import matmul_flops
+
+    layer, x = torch.nn.Linear(16, 4), torch.randn(8, 16, requires_grad=True)
+    assert matmul_flops(lambda: layer(x)) == 2 * 8 * 16 * 4
+    assert matmul_flops(lambda: layer(x).sum().backward()) == 3 * 2 * 8 * 16 * 4  # + grad input, grad weight

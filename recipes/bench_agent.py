@@ -10,8 +10,8 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
   components built by TorchRL's own TD-MPC2 factories;
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
-* ``gflop`` / ``floor_ms`` per figure: the matrix-product FLOPs of one call of ours in fp32 (counted by
-  torch's ``FlopCounterMode``) and the time they take at this machine's own fp32 matrix-product rate
+* ``gflop`` / ``floor_ms`` per figure: the matrix-product FLOPs of one call of ours in fp32 (torch's own
+  FLOP formulas, ``flop_counter.flop_registry``, summed over the dispatched ops) and the time they take at this machine's own fp32 matrix-product rate
   (``machine.gemm_gflops``, a 1024³ product on the same threads): a lower bound no fp32 implementation of
   the same computation beats here. ``goal_ms`` and ``goal_within_floor`` say whether the issue's goal is
   reachable on this CPU at all;
@@ -293,8 +293,8 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     figures["equivalence"] = equivalence(opts)
     figures["machine"] = {
         "cpu": _cpu_name(),
-        "native_bf16": native_bf16(),
-        "gemm_gflops": rate,  # fp32, 1024³ product, torch_threads threads  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
+        "native_bf16": native_bf16(),  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
+        "gemm_gflops": rate,  # fp32, 1024³ product, torch_threads threads
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,
         "python": platform.python_version(),

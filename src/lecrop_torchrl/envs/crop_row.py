@@ -83,8 +83,9 @@ def unscale_action(cmd: np.ndarray) -> np.ndarray:
 def dynamics_digest(robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
     """A short digest of what sets the robot's motion: its spec, the world's physics settings, the command
     range, filter and wheel-speed gain. Evaluation caches key their runs on it, so a changed robot never
-    re-uses runs driven by the old one. Every number of the robot and of ``<option>`` in :func:`build_mjcf`
-    comes from ``robot`` or ``world`` (tested), so none escapes the digest."""
+    re-uses runs driven by the old one. The robot's physical parameters and the ``<option>`` that
+    :func:`build_mjcf` writes come from ``robot`` and ``world``
+    (``test_robot_and_world_physics_come_from_their_specs``), so a change to one changes the digest."""
     spec = repr((robot, world, V_RANGE, OMEGA_RANGE, FILTER_NEW, SLIP_COMPENSATION, CONTROL_TIMESTEP))
     return hashlib.sha256(spec.encode()).hexdigest()[:12]
 

@@ -11,9 +11,9 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
 * ``gflop`` / ``floor_ms`` per figure: the matrix-product FLOPs of one call of ours in fp32 (torch's own
-  FLOP formulas, ``flop_counter.flop_registry``, summed over the dispatched ops) and the time they take at this machine's own fp32 matrix-product rate
-  (``machine.gemm_gflops``, a 1024³ product on the same threads): a lower bound no fp32 implementation of
-  the same computation beats here. ``goal_ms`` and ``goal_within_floor`` say whether the issue's goal is
+  FLOP formulas, ``flop_counter.flop_registry``, summed over the dispatched ops) and the time they take at
+  this machine's own fp32 matrix-product rate (``machine.gemm_gflops``, a 1024³ product on the same
+  threads): a lower bound no fp32 implementation of the same computation beats here. ``goal_ms`` and ``goal_within_floor`` say whether the issue's goal is
   reachable on this CPU at all;
 * ``equivalence``: the bf16 planner's actions against fp32's on the same states and seeds, beside
   fp32's own seed-to-seed spread (the stated tolerance: bf16 must not move actions more than re-seeding

@@ -108,7 +108,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
                robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
     """The MJCF XML string for ``scenario`` with the given terrain height map and slot counts."""
     r = robot
-    ground_friction = " ".join(map(str, world.ground_friction))
+    ground_friction, tyre_friction = (" ".join(map(str, f)) for f in (world.ground_friction, r.tyre_friction))
     g1, g2 = _GROUND_RGB[scenario.stage]
     x0, x1, y0, y1 = terrain_extent(scenario)
     flat = not np.any(heights)
@@ -153,7 +153,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
         <joint name="wheel_{name}" type="hinge" axis="0 1 0" damping="{r.wheel_damping}" armature="{r.wheel_armature}"/>
         <geom name="wheel_{name}" type="cylinder" size="{r.wheel_radius} {r.wheel_width / 2}" euler="1.5708 0 0"
               mass="{r.wheel_mass}" group="2" contype="{WHEEL}" conaffinity="{GROUND}"
-              friction="{' '.join(map(str, r.tyre_friction))}" material="tyre"/>
+              friction="{tyre_friction}" material="tyre"/>
       </body>""")
     for name, cx in (("front", r.caster_x), ("rear", -r.caster_x)):
         # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body, on a

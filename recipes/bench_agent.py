@@ -48,6 +48,7 @@ from torchrl.trainers.algorithms.configs.modules import (
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "recipes"))
 
+from lecrop_torchrl.allocator import keep_freed_memory  # noqa: E402
 from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
 from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, TdMpc2Learner, read_checkpoint  # noqa: E402
 from lecrop_torchrl.world_model.networks import native_bf16  # noqa: E402
@@ -62,6 +63,7 @@ DEFAULTS: dict[str, Any] = {
     "checkpoint": None,  # a train_agent checkpoint for the equivalence check
     "equiv_states": 32,
     "equiv_seeds": 4,
+    "keep_freed_memory": True,  # glibc keeps freed heap memory for the whole run (lecrop_torchrl.allocator)
     "out": None,
 }
 
@@ -255,6 +257,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Measure and return the figures (see module docstring)."""
     opts = {**DEFAULTS, **(options or {})}
     torch.set_num_threads(int(opts["threads"]))
+    kept = keep_freed_memory() if opts["keep_freed_memory"] else False  # process-wide: ours and stock alike
     torch.manual_seed(0)
     cfg = _agent_cfg("paper")
     D, A, reps = int(opts["obs_dim"]), int(opts["action_dim"]), int(opts["reps"])
@@ -294,6 +297,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     figures["machine"] = {
         "cpu": _cpu_name(),
         "native_bf16": native_bf16(),  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
+        "keep_freed_memory": kept,
         "gemm_gflops": rate,  # fp32, 1024³ product, torch_threads threads
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,

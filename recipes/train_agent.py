@@ -49,6 +49,7 @@ from torchrl.collectors import Collector  # noqa: E402
 from torchrl.data import TensorDictReplayBuffer  # noqa: E402
 from torchrl.envs import EnvBase, TransformedEnv  # noqa: E402
 
+from lecrop_torchrl.allocator import keep_freed_memory  # noqa: E402
 from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
 from lecrop_torchrl.world_model import (  # noqa: E402
     AgentConfig,
@@ -107,6 +108,8 @@ def run(
     the same process; a resumed checkpoint's own buffer, when it holds one, still wins).
     """
     torch.set_num_threads(int(cfg.get("threads", 1)))
+    if cfg.get("keep_freed_memory", True):
+        keep_freed_memory()
     seed = int(cfg["seed"])
     torch.manual_seed(seed)
     out = Path(cfg["out"])

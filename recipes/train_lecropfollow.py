@@ -35,7 +35,7 @@ def _phase(overrides: list[str]) -> dict:
 
 
 def train_lecropfollow(cfg: DictConfig) -> dict:
-    common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}"]
+    common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
     t0 = time.time()
     phase1 = run(_phase(common + list(cfg.pretrain)))
     # carry_buffer: phase 2 goes on filling phase 1's buffer in memory (analytic transitions beside the

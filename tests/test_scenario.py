@@ -45,6 +45,7 @@ MALFORMED = [
     ({"start": {"lane": 17}}, "start.lane"),  # lane outside the field
     ({"missing_plant_prob": -0.1}, "missing_plant_prob"),  # negative probability
     ({"randomize": "yes"}, "randomize"),  # not a bool
+    ({"random_gaps": {"per_100m": 4.0, "both_rows": 1.5}}, "random_gaps.both_rows"),  # not a probability
 ]
 
 
@@ -116,3 +117,26 @@ def test_valid_scenarios_build_and_step(raw):
     td = env.rollout(3, break_when_any_done=False)
     assert td["observation"].shape == (3, 13442)
     assert ((td["next", "reward"] > 0) & (td["next", "reward"] <= 1)).all()
+
+
+def test_random_gaps_on_both_rows_of_a_lane():
+    """``random_gaps.both_rows``: that share of random gaps also clears the next row over the same stretch;
+    at 0 (the default) the field is the one drawn without the key (same random stream)."""
+    import numpy as np
+
+    from lecrop_torchrl.envs.field import generate_field
+
+    base = load_scenario(TASKS / "train_cylinders.yaml", random_gaps={"per_100m": 10.0, "length": [1.0, 6.0]})
+    rows = range(base.num_rows)
+    field = generate_field(base, np.random.default_rng(0), rows)
+    same = generate_field(load_scenario(TASKS / "train_cylinders.yaml", random_gaps={
+        "per_100m": 10.0, "length": [1.0, 6.0], "both_rows": 0.0}), np.random.default_rng(0), rows)
+    assert field.gaps == same.gaps and np.array_equal(field.x, same.x)
+    paired = generate_field(load_scenario(TASKS / "train_cylinders.yaml", random_gaps={
+        "per_100m": 10.0, "length": [1.0, 6.0], "both_rows": 1.0}), np.random.default_rng(0), rows)
+    drawn = [g for g in paired.gaps if not any(g[0] == h[0] + 1 and g[1:] == h[1:] for h in paired.gaps)]
+    assert drawn  # the gaps drawn on their own row
+    for row, x0, x1 in drawn:
+        if row + 1 in rows:
+            assert (row + 1, x0, x1) in paired.gaps
+            assert not paired.plants_present(row + 1, x0 + 0.05, x1 - 0.05)

@@ -68,11 +68,15 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
     s = scenario
     gaps = [(g.row, g.start, g.end) for g in s.gaps]
     rate = s.random_gaps["per_100m"] * s.row_length / 100.0
+    both = s.random_gaps["both_rows"]
     for row in rows:
         for _ in range(rng.poisson(rate) if rate > 0 else 0):
             length = rng.uniform(*s.random_gaps["length"])
             x0 = rng.uniform(0.0, max(s.row_length - length, 0.0))
             gaps.append((row, x0, x0 + length))
+            # drawn only when asked for, so that scenarios without it keep their random stream
+            if both > 0 and rng.random() < both and row + 1 in rows:
+                gaps.append((row + 1, x0, x0 + length))  # the lane between row and row + 1 loses both rows
     degraded = {d.row: d.missing_plant_prob for d in s.degraded}
 
     parts = []

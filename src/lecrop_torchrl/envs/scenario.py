@@ -63,7 +63,8 @@ class Scenario:
     missing_plant_prob: float
     gaps: tuple[Gap, ...]
     degraded: tuple[Degraded, ...]
-    random_gaps: dict[str, Any]
+    random_gaps: dict[str, Any]  # per_100m (Poisson rate per row), length [min, max] m, both_rows (share of
+    # them that also clear row + 1 over the same stretch: lanes with no row on either side)
     occluders: dict[str, float]
     terrain: dict[str, float]
     start: dict[str, Any]
@@ -110,7 +111,7 @@ _SCHEMA: dict[str, tuple[str, Any]] = {
     "missing_plant_prob": ("float", 0.0),
     "gaps": ("gaps", []),
     "degraded": ("degraded", []),
-    "random_gaps": ("random_gaps", {"per_100m": 0.0, "length": [1.0, 3.0]}),
+    "random_gaps": ("random_gaps", {"per_100m": 0.0, "length": [1.0, 3.0], "both_rows": 0.0}),
     "occluders": ("occluders", {"density": 0.0, "size": 0.15}),
     "terrain": ("terrain", {"roughness": 0.0, "bump_height": 0.0}),
     "start": ("start", {"lane": "center", "offset": 0.0, "heading": 0.0}),
@@ -289,10 +290,12 @@ class _Validator:
         return items
 
     def check_random_gaps(self, field, value):
-        value = self.mapping(field, value, {"per_100m": 0.0, "length": [1.0, 3.0]})
+        value = self.mapping(field, value, {"per_100m": 0.0, "length": [1.0, 3.0], "both_rows": 0.0})
         value["per_100m"] = self.check_float(f"{field}.per_100m", value["per_100m"])
         self.in_range(f"{field}.per_100m", value["per_100m"], 0.0, 20.0)
         value["length"] = self.check_range(f"{field}.length", value["length"], 0.1, 50.0)
+        value["both_rows"] = self.check_float(f"{field}.both_rows", value["both_rows"])
+        self.in_range(f"{field}.both_rows", value["both_rows"], 0.0, 1.0)
         return value
 
     def numbers(self, field, value, spec: dict[str, tuple[float, float, float]]) -> dict[str, float]:

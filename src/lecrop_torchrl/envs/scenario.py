@@ -111,10 +111,11 @@ _SCHEMA: dict[str, tuple[str, Any]] = {
     "missing_plant_prob": ("float", 0.0),
     "gaps": ("gaps", []),
     "degraded": ("degraded", []),
-    "random_gaps": ("random_gaps", {"per_100m": 0.0, "length": [1.0, 3.0], "both_rows": 0.0}),
-    "occluders": ("occluders", {"density": 0.0, "size": 0.15}),
-    "terrain": ("terrain", {"roughness": 0.0, "bump_height": 0.0}),
-    "start": ("start", {"lane": "center", "offset": 0.0, "heading": 0.0}),
+    # {}: the field's check_* fills in its own per-key defaults (one place for them)
+    "random_gaps": ("random_gaps", {}),
+    "occluders": ("occluders", {}),
+    "terrain": ("terrain", {}),
+    "start": ("start", {}),
     "randomize": ("bool", False),
     "seed": ("int", 0),
 }

@@ -46,6 +46,7 @@ MALFORMED = [
     ({"missing_plant_prob": -0.1}, "missing_plant_prob"),  # negative probability
     ({"randomize": "yes"}, "randomize"),  # not a bool
     ({"random_gaps": {"per_100m": 4.0, "both_rows": 1.5}}, "random_gaps.both_rows"),  # not a probability
+    ({"degraded": [{"row": "right", "missing_plant_prob": 0.5, "start": 9.0, "end": 30.0}]}, "degraded[0]"),
 ]
 
 
@@ -140,3 +141,25 @@ def test_random_gaps_on_both_rows_of_a_lane():
         if row + 1 in rows:
             assert (row + 1, x0, x1) in paired.gaps
             assert not paired.plants_present(row + 1, x0 + 0.05, x1 - 0.05)
+
+
+def test_degraded_stretch_thins_only_its_span():
+    """``degraded[].start/end``: the row is thinned between them only; without them, along its whole length
+    (the same field as before the keys existed: one uniform draw per plant either way)."""
+    import numpy as np
+
+    from lecrop_torchrl.envs.field import generate_field
+
+    def plants(degraded):
+        s = load_scenario(TASKS / "gap_row.yaml", degraded=degraded, missing_plant_prob=0.0)
+        f = generate_field(s, np.random.default_rng(0), range(s.num_rows))
+        right = f.x[f.row == s.start_lane]
+        return right, np.histogram(right, bins=[0.0, 6.1, 14.8, 22.0])[0]
+
+    full, n_full = plants([])
+    whole, n_whole = plants([{"row": "right", "missing_plant_prob": 0.9, "end": None}])
+    part, n_part = plants([{"row": "right", "missing_plant_prob": 0.9, "start": 6.1, "end": 14.8}])
+    assert (n_whole < 0.25 * n_full).all()  # thinned everywhere
+    assert n_part[1] < 0.25 * n_full[1]  # thinned inside the stretch ...
+    assert n_part[0] == n_full[0] and n_part[2] == n_full[2]  # ... and untouched outside it
+    assert set(part) <= set(full)

@@ -77,14 +77,17 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
             # drawn only when asked for, so that scenarios without it keep their random stream
             if both > 0 and rng.random() < both and row + 1 in rows:
                 gaps.append((row + 1, x0, x0 + length))  # the lane between row and row + 1 loses both rows
-    degraded = {d.row: d.missing_plant_prob for d in s.degraded}
 
     parts = []
     for row in rows:
         n = int(np.floor(s.row_length / s.plant_spacing)) + 1
         x = np.arange(n) * s.plant_spacing + rng.uniform(-1, 1, n) * s.plant_spacing_jitter
         x = np.clip(x, 0.0, s.row_length)
-        keep = rng.random(n) >= degraded.get(row, s.missing_plant_prob)
+        missing = np.full(n, s.missing_plant_prob)
+        for d in s.degraded:  # in file order: a later stretch of the same row overrides an earlier one
+            if d.row == row:
+                missing[(x >= d.start) & (x <= d.end)] = d.missing_plant_prob
+        keep = rng.random(n) >= missing
         for r, x0, x1 in gaps:
             if r == row:
                 keep &= (x < x0) | (x > x1)

@@ -39,10 +39,12 @@ class Gap:
 
 @dataclasses.dataclass(frozen=True)
 class Degraded:
-    """A row with its own (higher) missing-plant probability."""
+    """A row with its own (higher) missing-plant probability between ``start`` and ``end`` (metres)."""
 
     row: int
     missing_plant_prob: float
+    start: float
+    end: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,10 +189,15 @@ def scenario_from_dict(raw: Mapping[str, Any], source: str = "<dict>") -> Scenar
     for i, gap in enumerate(gaps):
         if gap.end > values["row_length"]:
             v.fail(f"gaps[{i}].end", f"gap ends at {gap.end} m, beyond row_length {values['row_length']} m")
-    degraded = tuple(
-        Degraded(v.row_index(f"degraded[{i}].row", d["row"], lane0, values["num_rows"]), d["missing_plant_prob"])
-        for i, d in enumerate(values["degraded"])
-    )
+    degraded = []
+    for i, d in enumerate(values["degraded"]):
+        end = values["row_length"] if d["end"] is None else d["end"]
+        if not d["start"] < end <= values["row_length"]:
+            v.fail(f"degraded[{i}]", f"needs start < end <= row_length {values['row_length']} m, "
+                   f"got start={d['start']} end={end}")
+        row = v.row_index(f"degraded[{i}].row", d["row"], lane0, values["num_rows"])
+        degraded.append(Degraded(row, d["missing_plant_prob"], d["start"], end))
+    degraded = tuple(degraded)
     values.update(gaps=gaps, degraded=degraded, lanes=lanes, source=source)
     values["start"] = {k: val for k, val in start.items() if k != "lane"}
     return Scenario(**values)
@@ -284,10 +291,16 @@ class _Validator:
         return gaps
 
     def check_degraded(self, field, value):
-        items = self._list_of(field, value, {"row": _REQUIRED, "missing_plant_prob": _REQUIRED})
+        # start/end: the degraded stretch of the row (end null: to the row's end, filled in by scenario_from_dict)
+        allowed = {"row": _REQUIRED, "missing_plant_prob": _REQUIRED, "start": 0.0, "end": None}
+        items = self._list_of(field, value, allowed)
         for i, d in enumerate(items):
             d["missing_plant_prob"] = self.check_float(f"{field}[{i}].missing_plant_prob", d["missing_plant_prob"])
             self.in_range(f"{field}[{i}].missing_plant_prob", d["missing_plant_prob"], 0.0, 0.95)
+            d["start"] = self.check_float(f"{field}[{i}].start", d["start"])
+            self.in_range(f"{field}[{i}].start", d["start"], 0.0, math.inf)
+            if d["end"] is not None:
+                d["end"] = self.check_float(f"{field}[{i}].end", d["end"])
         return items
 
     def check_random_gaps(self, field, value):

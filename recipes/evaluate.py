@@ -66,7 +66,7 @@ def evaluate(cfg: DictConfig) -> dict:
     cache = run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume))
     records = run_jobs(jobs, backend=cfg.backend, workers=int(cfg.workers), ray_address=cfg.ray_address,
                        cache_dir=cache, commit=commit)
-    gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0], **overrides)
+    gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0][0], **overrides)  # both stages: one row
     gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
     timed = [r["compute_s"] for r in records if "compute_s" in r]
     meta = {"commit": commit, "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),

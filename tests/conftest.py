@@ -12,7 +12,7 @@ import torch  # noqa: E402
 torch.set_num_threads(int(os.environ.get("LECROP_TEST_THREADS", max(1, min(2, os.cpu_count() or 1)))))
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
-SCENARIOS = ["train_cylinders", "field_flowering", "field_harvested", "gap_row"]
+SCENARIOS = ["train_cylinders", "field_flowering", "field_harvested", "gap_row", "gap_row_harvested"]
 
 
 @pytest.fixture

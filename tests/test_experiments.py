@@ -26,6 +26,16 @@ def test_jobs_alternate_direction_and_cycle_lanes():
         jobs_for("nope", root=str(ROOT), runs=1, seed=0)
 
 
+def test_gap_runs_pool_both_stages_with_both_directions():
+    """The paper pools its 15 gap runs over flowering and harvested: pairs of runs alternate the stage."""
+    jobs = jobs_for("gap", root=str(ROOT), runs=15, seed=0, methods=["cfpp"])
+    stages = [j.scenario.rsplit("/", 1)[-1] for j in jobs]
+    assert stages[:4] == ["gap_row.yaml", "gap_row.yaml", "gap_row_harvested.yaml", "gap_row_harvested.yaml"]
+    assert stages.count("gap_row.yaml") == 8 and stages.count("gap_row_harvested.yaml") == 7
+    for name in set(stages):
+        assert {j.direction for j, s in zip(jobs, stages, strict=True) if s == name} == {1, -1}
+
+
 def test_agent_options_reach_only_the_lecropfollow_jobs_and_the_cache_key():
     import lecrop_torchrl.evaluation.experiments as ex
 
@@ -118,6 +128,7 @@ def test_aggregate_and_outputs(tmp_path):
     def rec(exp, method, i, col, clear, causes=()):
         return {"experiment": exp, "method": method, "index": i, "collisions": col, "max_dist_without_collision": clear,
                 "completed": True, "direction": 1 if i % 2 == 0 else -1, "lane": 1, "row_length": 22.0,
+                "scenario": "gap_row" if i // 2 % 2 == 0 else "gap_row_harvested",
                 "failures": [{"x": 10.0, "cause": c} for c in causes], "path": []}
 
     records = [rec("field", "lecropfollow", i, i % 3, 20.0 + i) for i in range(6)]
@@ -127,6 +138,7 @@ def test_aggregate_and_outputs(tmp_path):
     records += [rec("gap", "lecropfollow", i, 0, 22.0) for i in range(3)] + [rec("gap", "lecropfollow", 3, 1, 9.0, ["other"])]
     m = aggregate(records, gap=(6.1, 14.8))
     assert m["gap"]["lecropfollow"]["success_rate"] == 0.75 and m["gap"]["cfpp"]["success_rate"] == 0.0
+    assert m["gap"]["lecropfollow"]["success_by_scenario"] == {"gap_row": [2, 2], "gap_row_harvested": [1, 2]}
     assert m["gap"]["cfpp"]["failure_m_into_gap"][0] == pytest.approx(3.9)  # forward run: 10 - 6.1
     assert m["gap"]["cfpp"]["failure_m_into_gap"][1] == pytest.approx(10.0 - (22.0 - 14.8))  # reverse run
     assert 0 <= m["harvested"]["mannwhitney_collisions"]["p"] <= 1
@@ -139,6 +151,8 @@ def test_aggregate_and_outputs(tmp_path):
     data = json.loads((tmp_path / "metrics.json").read_text())
     assert set(data["metrics"]) == {"field", "harvested", "gap", "failures"}
     assert "Mann–Whitney" in (tmp_path / "report.md").read_text()
+    assert "gap_row_harvested 1/2" in (tmp_path / "report.md").read_text()
+    assert "successes_gap_row_harvested" in (tmp_path / "gap.csv").read_text()
 
 
 @pytest.mark.slow

@@ -29,11 +29,12 @@ import numpy as np
 
 __all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_perception", "job_weights", "jobs_for", "run_job", "run_jobs"]
 
-#: experiment -> (scenario file, methods, runs key); ``failures`` re-uses the field and gap runs.
+#: experiment -> (scenario files, methods, runs key); ``failures`` re-uses the field and gap runs. The gap runs
+#: are pooled across the flowering and harvested stages, as in the paper (the same row in both looks).
 EXPERIMENTS = {
-    "field": ("tasks/field_flowering.yaml", ("cfpp", "crow", "lecropfollow"), "field"),
-    "harvested": ("tasks/field_harvested.yaml", ("lecropfollow",), "harvested"),
-    "gap": ("tasks/gap_row.yaml",
+    "field": (("tasks/field_flowering.yaml",), ("cfpp", "crow", "lecropfollow"), "field"),
+    "harvested": (("tasks/field_harvested.yaml",), ("lecropfollow",), "harvested"),
+    "gap": (("tasks/gap_row.yaml", "tasks/gap_row_harvested.yaml"),
             ("cfpp", "cfpp_sampling", "crow", "lecropfollow_prior", "lecropfollow_h1", "lecropfollow"), "gap"),
 }
 
@@ -64,23 +65,25 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
              agent_options: dict[str, Any] | None = None) -> list[Job]:
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
 
-    ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
+    With several scenario files (the gap's two stages), runs take them in turn by pairs (``F F H H F ...``), so
+    that each file gets both directions; 15 gap runs are 8 flowering and 7 harvested. ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
     ``agent_options``: further options of their policy factory (e.g. ``{"choice": "mean"}``).
     """
     from lecrop_torchrl.envs import load_scenario
 
     if experiment not in EXPERIMENTS:
         raise ValueError(f"experiment={experiment!r}: expected one of {sorted(EXPERIMENTS)}")
-    scenario_file, default_methods, _ = EXPERIMENTS[experiment]
-    path = os.path.join(root, scenario_file)
-    scenario = load_scenario(path, **(overrides or {}))
+    scenario_files, default_methods, _ = EXPERIMENTS[experiment]
+    paths = [os.path.join(root, f) for f in scenario_files]
+    scenarios = [load_scenario(p, **(overrides or {})) for p in paths]
     ov = tuple(sorted((overrides or {}).items()))
     agent_opts = tuple(sorted((agent_options or {}).items()))
     out = []
     for method in methods or default_methods:
         learned = method.startswith("lecropfollow")
         for i in range(runs):
-            out.append(Job(experiment, method, path, i, seed + i, scenario.lanes[i % len(scenario.lanes)],
+            k = (i // 2) % len(paths)
+            out.append(Job(experiment, method, paths[k], i, seed + i, scenarios[k].lanes[i % len(scenarios[k].lanes)],
                            -1 if i % 2 else 1, ov, perception, int(max_steps),
                            agent if learned else None, agent_opts if learned else ()))
     return out

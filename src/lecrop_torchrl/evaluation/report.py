@@ -98,6 +98,11 @@ def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) ->
             runs = _by(records, experiment="gap", method=m)
             entry = _stats(runs)
             entry["collisions_per_run"] = [r["collisions"] for r in runs]
+            # the paper pools the gap runs over two stages (one scenario file each): successes / runs per file
+            entry["success_by_scenario"] = {
+                name: [sum(r["collisions"] == 0 for r in rs), len(rs)]
+                for name in dict.fromkeys(r["scenario"] for r in runs)
+                for rs in [[r for r in runs if r["scenario"] == name]]}
             if gap is not None:
                 entry["failure_m_into_gap"] = [round(_gap_position(f, r, gap), 2) for r in runs for f in r["failures"]]
             gap_m[m] = entry
@@ -250,12 +255,13 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
                              f" (paper U = {PAPER['harvested'][f'U_{name}']}, p = {PAPER['harvested'][f'p_{name}']})")
         lines.append("")
     if "gap" in metrics:
-        lines += ["## Gap ablation (Fig. 6)", "", "| method | runs | success (ours) | paper | collisions/run median (mean) |",
-                  "|---|---|---|---|---|"]
+        lines += ["## Gap ablation (Fig. 6)", "", "| method | runs | success (ours) | paper | collisions/run median (mean) "
+                  "| successes per scenario |", "|---|---|---|---|---|---|"]
         for m, s in metrics["gap"].items():
             p = PAPER["gap_success"].get(m)
+            per = ", ".join(f"{name} {k}/{n}" for name, (k, n) in s.get("success_by_scenario", {}).items())
             lines.append(f"| {LABELS.get(m, m)} | {s['runs']} | {s['success_rate']:.1%} | {f'{p:.1%}' if p else '–'}"
-                         f" | {_fmt(s['collisions_median'])} ({_fmt(s['collisions_mean'], 2)}) |")
+                         f" | {_fmt(s['collisions_median'])} ({_fmt(s['collisions_mean'], 2)}) | {per} |")
         pos = [x for s in metrics["gap"].values() for x in s.get("failure_m_into_gap", [])]
         if pos:
             lines.append(f"\nCollision positions relative to the gap entry: median {np.median(pos):.1f} m "
@@ -290,7 +296,9 @@ def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: 
     write_json_atomic(payload, out / "metrics.json")
     for exp in ("field", "gap"):
         if exp in metrics:
-            _write_csv(out / f"{exp}.csv", [{"method": m, **{k: v for k, v in s.items() if not isinstance(v, list)}}
+            _write_csv(out / f"{exp}.csv", [{"method": m, **{k: v for k, v in s.items() if not isinstance(v, list | dict)},
+                                             **{f"successes_{n}": f"{k}/{t}" for n, (k, t) in
+                                                s.get("success_by_scenario", {}).items()}}
                                             for m, s in metrics[exp].items()])
     if "harvested" in metrics:
         _write_csv(out / "harvested.csv", [{"method": "lecropfollow", **metrics["harvested"]["lecropfollow"]}])

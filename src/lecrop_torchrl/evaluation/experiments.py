@@ -66,7 +66,9 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
 
     With several scenario files (the gap's two stages), runs take them in turn by pairs (``F F H H F ...``), so
-    that each file gets both directions; 15 gap runs are 8 flowering and 7 harvested. ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
+    that each file gets both directions; 15 gap runs are 8 flowering and 7 harvested.
+
+    ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
     ``agent_options``: further options of their policy factory (e.g. ``{"choice": "mean"}``).
     """
     from lecrop_torchrl.envs import load_scenario

@@ -99,10 +99,10 @@ def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) ->
             entry = _stats(runs)
             entry["collisions_per_run"] = [r["collisions"] for r in runs]
             # the paper pools the gap runs over two stages (one scenario file each): successes / runs per file
-            entry["success_by_scenario"] = {
-                name: [sum(r["collisions"] == 0 for r in rs), len(rs)]
-                for name in dict.fromkeys(r["scenario"] for r in runs)
-                for rs in [[r for r in runs if r["scenario"] == name]]}
+            clean: dict[str, list[bool]] = {}
+            for r in runs:
+                clean.setdefault(r["scenario"], []).append(r["collisions"] == 0)
+            entry["success_by_scenario"] = {name: [sum(v), len(v)] for name, v in clean.items()}
             if gap is not None:
                 entry["failure_m_into_gap"] = [round(_gap_position(f, r, gap), 2) for r in runs for f in r["failures"]]
             gap_m[m] = entry

@@ -7,7 +7,7 @@ import pytest
 from conftest import ROOT
 
 from lecrop_torchrl.evaluation.experiments import jobs_for, run_jobs
-from lecrop_torchrl.evaluation.report import aggregate, write_outputs
+from lecrop_torchrl.evaluation.report import aggregate, plot_sweep, write_outputs
 
 SHORT = {"row_length": 15.0}
 
@@ -178,3 +178,23 @@ def test_evaluate_recipe_reduced(tmp_path):
     assert "worker-min over 5 timed runs" in (tmp_path / "a" / "report.md").read_text()
     b = run(tmp_path / "b")  # a fresh out_dir: nothing cached, every run again
     assert a["metrics"] == b["metrics"]
+
+
+def test_plot_sweep_exact_intervals(tmp_path):
+    """Success per method against a swept value, with Clopper-Pearson intervals (15/15 -> [0.782, 1])."""
+    def out_dir(name, successes):
+        d = tmp_path / name
+        d.mkdir()
+        gap = {m: {"runs": 15, "success_rate": k / 15} for m, k in successes.items()}
+        (d / "metrics.json").write_text(json.dumps({"metrics": {"gap": gap}}))
+        return d
+
+    rows = plot_sweep([(0.9, out_dir("b", {"cfpp": 0, "lecropfollow": 8})), (0.5, out_dir("a", {"cfpp": 15,
+                       "lecropfollow": 15}))], tmp_path / "sweep", xlabel="p")
+    assert [(r["value"], r["method"], r["successes"]) for r in rows] == [
+        (0.5, "cfpp", 15), (0.5, "lecropfollow", 15), (0.9, "cfpp", 0), (0.9, "lecropfollow", 8)]
+    assert rows[0]["ci_low"] == pytest.approx(0.025 ** (1 / 15), abs=1e-4) and rows[0]["ci_high"] == 1.0
+    assert rows[2]["ci_low"] == 0.0 and rows[2]["ci_high"] == pytest.approx(1 - 0.025 ** (1 / 15), abs=1e-4)
+    assert (tmp_path / "sweep.png").stat().st_size > 0 and "ci_low" in (tmp_path / "sweep.csv").read_text()
+    with pytest.raises(FileNotFoundError, match="metrics.json"):
+        plot_sweep([(0.1, tmp_path / "missing")], tmp_path / "x", xlabel="p")

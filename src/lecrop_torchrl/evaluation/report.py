@@ -3,7 +3,7 @@
 Input: the run records of :func:`lecrop_torchrl.evaluation.experiments.run_job`. Output (into
 ``out_dir``): ``metrics.json`` (deterministic: no wall-clock figures), ``field.csv``, ``field_runs.csv``,
 ``harvested.csv``, ``gap.csv``, ``failures.csv``, PNG figures and ``report.md`` with the paper's numbers
-beside ours.
+beside ours. :func:`plot_sweep` draws the success rates of several such outputs against a swept value.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from .failures import FAILURE_MODES, PHYSICAL, SEMANTIC
 
-__all__ = ["PAPER", "aggregate", "write_outputs"]
+__all__ = ["PAPER", "aggregate", "plot_sweep", "write_outputs"]
 
 #: The paper's numbers (Tables II-III, Sec. V-B/C/D).
 PAPER = {
@@ -312,3 +312,53 @@ def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: 
     figures = _figures(metrics, out, gap)
     (out / "report.md").write_text(_report(metrics, figures, meta))
     return metrics
+
+
+def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabel: str,
+               experiment: str = "gap") -> list[dict]:
+    """Success rate per method against a swept scenario value: ``points`` are ``(value, out_dir)`` pairs of
+    :func:`write_outputs` directories. Writes ``<out>.csv`` and ``<out>.png`` (95 % Clopper-Pearson intervals,
+    ``scipy.stats.binomtest``) and returns the rows."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.stats import binomtest
+
+    rows = []
+    for value, directory in sorted(points, key=lambda p: p[0]):
+        path = Path(directory) / "metrics.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"plot_sweep: {path}: no metrics.json (run recipes/evaluate.py there first)")
+        metrics = json.loads(path.read_text())["metrics"]
+        if experiment not in metrics:
+            raise ValueError(f"plot_sweep: {path} has no {experiment!r} experiment (has {sorted(metrics)})")
+        for method, st in metrics[experiment].items():
+            k = int(round(st["success_rate"] * st["runs"]))
+            ci = binomtest(k, st["runs"]).proportion_ci(confidence_level=0.95, method="exact")
+            rows.append({"value": value, "method": method, "successes": k, "runs": st["runs"],
+                         "success_rate": k / st["runs"], "ci_low": round(ci.low, 4), "ci_high": round(ci.high, 4)})
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _write_csv(out.with_suffix(".csv"), rows)
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    values = [r["value"] for r in rows]
+    shift = 0.01 * ((max(values) - min(values)) or 1.0)  # methods side by side at each value
+    for i, m in enumerate(methods):
+        rs = [r for r in rows if r["method"] == m]
+        x = np.array([r["value"] for r in rs]) + (i - (len(methods) - 1) / 2) * shift
+        y = np.array([r["success_rate"] for r in rs]) * 100
+        err = np.array([[r["success_rate"] - r["ci_low"], r["ci_high"] - r["success_rate"]] for r in rs]).T * 100
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=LABELS.get(m, m))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"{experiment} success [%] (95 % CI)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out.with_suffix(".png"), dpi=120)
+    plt.close(fig)
+    return rows

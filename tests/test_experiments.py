@@ -190,11 +190,11 @@ def test_plot_sweep_exact_intervals(tmp_path):
         return d
 
     rows = plot_sweep([(0.9, out_dir("b", {"cfpp": 0, "lecropfollow": 8})), (0.5, out_dir("a", {"cfpp": 15,
-                       "lecropfollow": 15}))], tmp_path / "sweep", xlabel="p")
+                       "lecropfollow": 15}))], tmp_path / "sweep_p0.5", xlabel="p")
     assert [(r["value"], r["method"], r["successes"]) for r in rows] == [
         (0.5, "cfpp", 15), (0.5, "lecropfollow", 15), (0.9, "cfpp", 0), (0.9, "lecropfollow", 8)]
     assert rows[0]["ci_low"] == pytest.approx(0.025 ** (1 / 15), abs=1e-4) and rows[0]["ci_high"] == 1.0
     assert rows[2]["ci_low"] == 0.0 and rows[2]["ci_high"] == pytest.approx(1 - 0.025 ** (1 / 15), abs=1e-4)
-    assert (tmp_path / "sweep.png").stat().st_size > 0 and "ci_low" in (tmp_path / "sweep.csv").read_text()
+    assert (tmp_path / "sweep_p0.5.png").stat().st_size > 0 and "ci_low" in (tmp_path / "sweep_p0.5.csv").read_text()
     with pytest.raises(FileNotFoundError, match="metrics.json"):
         plot_sweep([(0.1, tmp_path / "missing")], tmp_path / "x", xlabel="p")

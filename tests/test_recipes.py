@@ -1,4 +1,4 @@
-"""Recipes end to end with small settings: navigate (oracle), view_scenario."""
+"""Recipes end to end with small settings: navigate (oracle), view_scenario, probe_perception."""
 
 import json
 import re
@@ -98,6 +98,21 @@ def test_view_scenario_writes_pngs(tmp_path):
     assert "in_gap [ True False]" in proc.stdout
     for name in ("topdown.png", "camera.png"):
         assert (tmp_path / name).stat().st_size > 5_000
+
+
+def test_probe_perception_sees_the_gap(tmp_path):
+    """In the gap (left row missing at 10 m) the left-row channel is more dispersed than on the full row (3 m)."""
+    import csv
+
+    proc = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+                "perception=analytic", "along=[3,10]", f"out={tmp_path / 'probe_p0.5'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    full, gap = csv.DictReader((tmp_path / "probe_p0.5.csv").open())
+    assert float(gap["entropy_left_row"]) > float(full["entropy_left_row"])
+    assert abs(float(full["est_heading_deg"])) < 3 and abs(float(full["est_offset_m"])) < 0.1  # truth: 0, 0
+    bad = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+               "perception=analytic", "along=[99]", f"out={tmp_path / 'x'}", cwd=tmp_path)
+    assert bad.returncode != 0 and "positions must lie in" in bad.stderr + bad.stdout
 
 
 @pytest.mark.slow

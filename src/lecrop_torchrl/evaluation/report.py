@@ -342,7 +342,7 @@ def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabe
                          "success_rate": k / st["runs"], "ci_low": round(ci.low, 4), "ci_high": round(ci.high, 4)})
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _write_csv(out.with_suffix(".csv"), rows)
+    _write_csv(Path(f"{out}.csv"), rows)  # not with_suffix: a name like "sweep_p0.5" has a dot
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     methods = list(dict.fromkeys(r["method"] for r in rows))
     values = [r["value"] for r in rows]
@@ -359,6 +359,6 @@ def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabe
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out.with_suffix(".png"), dpi=120)
+    fig.savefig(f"{out}.png", dpi=120)
     plt.close(fig)
     return rows

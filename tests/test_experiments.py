@@ -196,5 +196,7 @@ def test_plot_sweep_exact_intervals(tmp_path):
     assert rows[0]["ci_low"] == pytest.approx(0.025 ** (1 / 15), abs=1e-4) and rows[0]["ci_high"] == 1.0
     assert rows[2]["ci_low"] == 0.0 and rows[2]["ci_high"] == pytest.approx(1 - 0.025 ** (1 / 15), abs=1e-4)
     assert (tmp_path / "sweep_p0.5.png").stat().st_size > 0 and "ci_low" in (tmp_path / "sweep_p0.5.csv").read_text()
+    only = plot_sweep([(0.9, tmp_path / "b")], tmp_path / "only", xlabel="p", methods=["lecropfollow"])
+    assert [r["method"] for r in only] == ["lecropfollow"]
     with pytest.raises(FileNotFoundError, match="metrics.json"):
         plot_sweep([(0.1, tmp_path / "missing")], tmp_path / "x", xlabel="p")

@@ -2,6 +2,7 @@
 points: []          # [[value, out_dir], ...]
 xlabel: swept value
 experiment: gap
+methods: null      # only these methods, e.g. [cfpp,crow,lecropfollow]; null: all
 out: outputs/sweep  # writes <out>.csv and <out>.png
 
 defaults:

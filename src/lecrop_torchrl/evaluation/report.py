@@ -314,11 +314,11 @@ def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: 
     return metrics
 
 
-def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabel: str,
-               experiment: str = "gap") -> list[dict]:
+def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabel: str, experiment: str = "gap",
+               methods: list[str] | None = None) -> list[dict]:
     """Success rate per method against a swept scenario value: ``points`` are ``(value, out_dir)`` pairs of
-    :func:`write_outputs` directories. Writes ``<out>.csv`` and ``<out>.png`` (95 % Clopper-Pearson intervals,
-    ``scipy.stats.binomtest``) and returns the rows."""
+    :func:`write_outputs` directories (``methods``: only these; default all). Writes ``<out>.csv`` and
+    ``<out>.png`` (95 % Clopper-Pearson intervals, ``scipy.stats.binomtest``) and returns the rows."""
     import json
 
     import matplotlib
@@ -336,10 +336,14 @@ def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabe
         if experiment not in metrics:
             raise ValueError(f"plot_sweep: {path} has no {experiment!r} experiment (has {sorted(metrics)})")
         for method, st in metrics[experiment].items():
+            if methods is not None and method not in methods:
+                continue
             k = int(round(st["success_rate"] * st["runs"]))
             ci = binomtest(k, st["runs"]).proportion_ci(confidence_level=0.95, method="exact")
             rows.append({"value": value, "method": method, "successes": k, "runs": st["runs"],
                          "success_rate": k / st["runs"], "ci_low": round(ci.low, 4), "ci_high": round(ci.high, 4)})
+    if not rows:
+        raise ValueError(f"plot_sweep: none of methods={methods} in {[str(d) for _, d in points]}")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     _write_csv(Path(f"{out}.csv"), rows)  # not with_suffix: a name like "sweep_p0.5" has a dot

@@ -348,12 +348,12 @@ def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabe
     out.parent.mkdir(parents=True, exist_ok=True)
     _write_csv(Path(f"{out}.csv"), rows)  # not with_suffix: a name like "sweep_p0.5" has a dot
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    methods = list(dict.fromkeys(r["method"] for r in rows))
+    shown = list(dict.fromkeys(r["method"] for r in rows))
     values = [r["value"] for r in rows]
     shift = 0.01 * ((max(values) - min(values)) or 1.0)  # methods side by side at each value
-    for i, m in enumerate(methods):
+    for i, m in enumerate(shown):
         rs = [r for r in rows if r["method"] == m]
-        x = np.array([r["value"] for r in rs]) + (i - (len(methods) - 1) / 2) * shift
+        x = np.array([r["value"] for r in rs]) + (i - (len(shown) - 1) / 2) * shift
         y = np.array([r["success_rate"] for r in rs]) * 100
         err = np.array([[r["success_rate"] - r["ci_low"], r["ci_high"] - r["success_rate"]] for r in rs]).T * 100
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=LABELS.get(m, m))

@@ -15,7 +15,6 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import csv  # noqa: E402
 import math  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -25,6 +24,7 @@ import torch  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
+from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
 from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy  # noqa: E402
 from lecrop_torchrl.perception.keypoints import CHANNELS, pose_from_keypoints  # noqa: E402
 from lecrop_torchrl.perception.metrics import keypoint_errors  # noqa: E402
@@ -42,8 +42,7 @@ def probe(cfg: DictConfig) -> list[dict]:
     rows = []
     for x in along:
         td = env.reset(spawn_x=x)
-        heat = td["heatmap"].numpy()[None].astype(np.float64)
-        heat = heat / heat.sum(axis=(-2, -1), keepdims=True)
+        heat = td["heatmap"].numpy()[None].astype(np.float64)  # each channel already sums to 1
         info = td["info"]
         truth = info["keypoints"].numpy()[None]
         ent, err = spatial_entropy(heat)[0], keypoint_errors(heat, truth)[0]
@@ -58,10 +57,7 @@ def probe(cfg: DictConfig) -> list[dict]:
     env.close()
     out = Path(f"{cfg.out}.csv")  # not with_suffix: "p0.5" has a dot
     out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as f:
-        w = csv.DictWriter(f, list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(out, rows)
     print(f"wrote {out}")
     return rows
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from .failures import FAILURE_MODES, PHYSICAL, SEMANTIC
 
-__all__ = ["PAPER", "aggregate", "plot_sweep", "write_outputs"]
+__all__ = ["PAPER", "aggregate", "plot_sweep", "write_csv", "write_outputs"]
 
 #: The paper's numbers (Tables II-III, Sec. V-B/C/D).
 PAPER = {
@@ -123,7 +123,8 @@ def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) ->
     return metrics
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """``rows`` (dicts with the first row's keys) as a CSV table at ``path``; nothing for no rows."""
     if not rows:
         return
     with path.open("w", newline="") as f:
@@ -296,18 +297,18 @@ def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: 
     write_json_atomic(payload, out / "metrics.json")
     for exp in ("field", "gap"):
         if exp in metrics:
-            _write_csv(out / f"{exp}.csv", [{"method": m, **{k: v for k, v in s.items() if not isinstance(v, list | dict)},
+            write_csv(out / f"{exp}.csv", [{"method": m, **{k: v for k, v in s.items() if not isinstance(v, list | dict)},
                                              **{f"successes_{n}": f"{k}/{t}" for n, (k, t) in
                                                 s.get("success_by_scenario", {}).items()}}
                                             for m, s in metrics[exp].items()])
     if "harvested" in metrics:
-        _write_csv(out / "harvested.csv", [{"method": "lecropfollow", **metrics["harvested"]["lecropfollow"]}])
-    _write_csv(out / "field_runs.csv", [{"run": r["index"] + 1, "method": r["method"], "direction": r["direction"],
+        write_csv(out / "harvested.csv", [{"method": "lecropfollow", **metrics["harvested"]["lecropfollow"]}])
+    write_csv(out / "field_runs.csv", [{"run": r["index"] + 1, "method": r["method"], "direction": r["direction"],
                                          "lane": r["lane"], "collisions": r["collisions"],
                                          "max_dist_without_collision": r["max_dist_without_collision"]}
                                         for r in records if r["experiment"] in ("field", "harvested")])
     if "failures" in metrics:
-        _write_csv(out / "failures.csv", [{"method": m, **s["modes"], "semantic": s["semantic"], "physical": s["physical"]}
+        write_csv(out / "failures.csv", [{"method": m, **s["modes"], "semantic": s["semantic"], "physical": s["physical"]}
                                           for m, s in metrics["failures"]["per_method"].items()])
     figures = _figures(metrics, out, gap)
     (out / "report.md").write_text(_report(metrics, figures, meta))
@@ -346,7 +347,7 @@ def plot_sweep(points: list[tuple[float, str | Path]], out: str | Path, *, xlabe
         raise ValueError(f"plot_sweep: none of methods={methods} in {[str(d) for _, d in points]}")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _write_csv(Path(f"{out}.csv"), rows)  # not with_suffix: a name like "sweep_p0.5" has a dot
+    write_csv(Path(f"{out}.csv"), rows)  # not with_suffix: a name like "sweep_p0.5" has a dot
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     shown = list(dict.fromkeys(r["method"] for r in rows))
     values = [r["value"] for r in rows]

@@ -1,7 +1,9 @@
 """Look at a scenario: ``<out>/topdown.png`` (rows, gaps, start) and ``<out>/camera.png`` (the camera view
-at ``along`` metres, with the analytic heatmap stacked on it as in the paper's Fig. 3).
+at ``along`` metres, ``offset`` m left of the lane centre and ``heading`` deg, with the heatmap stacked on it as
+in the paper's Fig. 3: the analytic surrogate's, or the trained backbone's with ``perception=backbone``).
 
     python recipes/view_scenario.py scenario=tasks/gap_row.yaml along=8
+    python recipes/view_scenario.py scenario=tasks/gap_row_harvested.yaml along=10 offset=0.1 perception=backbone
 """
 
 from __future__ import annotations
@@ -10,12 +12,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import math  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import hydra  # noqa: E402
 import numpy as np  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
 from lecrop_torchrl.viz.overlay import heatmap_rgb, overlay  # noqa: E402
@@ -23,12 +26,15 @@ from lecrop_torchrl.viz.topdown import plot_topdown  # noqa: E402
 
 
 def view(cfg: DictConfig) -> tuple[Path, Path]:
-    scenario = load_scenario(cfg.scenario)
+    if cfg.perception not in ("analytic", "backbone"):
+        raise SystemExit(f"view_scenario: perception={cfg.perception!r}: expected analytic or backbone")
+    scenario = load_scenario(cfg.scenario, **OmegaConf.to_container(cfg.overrides))
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     lane = scenario.start_lane if cfg.lane is None else int(cfg.lane)
-    env = make_env(scenario, pixels=True, seed=cfg.seed, lane=lane, direction=int(cfg.direction), max_steps=None)
-    td = env.reset(spawn_x=float(cfg.along))
+    env = make_env(scenario, perception=cfg.perception, pixels=True, seed=cfg.seed, lane=lane,
+                   direction=int(cfg.direction), max_steps=None)
+    td = env.reset(spawn_x=float(cfg.along), spawn_offset=float(cfg.offset), spawn_heading=math.radians(cfg.heading))
     task = env.base_env.task
     top = plot_topdown(scenario, task.field, out / "topdown.png", lane=lane, direction=int(cfg.direction))
     rgb = td["pixels"].numpy()
@@ -38,7 +44,7 @@ def view(cfg: DictConfig) -> tuple[Path, Path]:
     cam = out / "camera.png"
     cv2.imwrite(str(cam), panel[:, :, ::-1])
     info = td["info"]
-    print(f"{scenario.name} at {cfg.along} m: offset {float(info['offset']):+.3f} m, "
+    print(f"{scenario.name} ({cfg.perception}) at {cfg.along} m: offset {float(info['offset']):+.3f} m, "
           f"visibility {info['visibility'].numpy().round(2)}, in_gap {info['in_gap'].numpy()}")
     print(f"wrote {top} and {cam}")
     return top, cam

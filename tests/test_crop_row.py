@@ -152,6 +152,29 @@ def test_spawn_reset_keeps_field_and_centres_robot():
     assert float(td["info", "offset"]) == pytest.approx(0.0, abs=1e-6)
 
 
+@pytest.mark.parametrize("direction", [1, -1])
+def test_turn_robot_turns_heading_and_velocity_in_place(direction):
+    """A heading kick rotates the body and its velocity about the vertical; position and speed stay; it drives on."""
+    env = _clean_cylinders(direction=direction, max_steps=None)
+    td = env.reset()
+    for _ in range(40):
+        td["action"] = STRAIGHT
+        td = env.step(td)["next"]
+    physics = env.base_env.physics
+    pose, speed = physics.robot_pose(), np.hypot(*physics.data.qvel[:2])
+    roll_pitch, heading = physics.roll_pitch(), physics.heading_error()
+    physics.turn_robot(np.radians(5.0))
+    assert physics.robot_pose()[:2] == pytest.approx(pose[:2], abs=1e-9)
+    assert physics.heading_error() == pytest.approx(heading + np.radians(5.0), abs=1e-9)
+    assert np.hypot(*physics.data.qvel[:2]) == pytest.approx(speed, rel=1e-9)
+    assert physics.roll_pitch() == pytest.approx(roll_pitch, abs=2e-3)  # tilt about the body's own axes kept
+    offset = float(td["info", "offset"])
+    for _ in range(20):  # straight on: it now drifts toward the left (+ offset)
+        td["action"] = STRAIGHT
+        td = env.step(td)["next"]
+    assert float(td["info", "offset"]) - offset > 0.05
+
+
 def test_terrain_is_physical_robot_and_plants_stand_on_it():
     """The height field holds the scenario's height map: the robot settles on it and tilts while driving
     over it; stalks stand on the local ground."""

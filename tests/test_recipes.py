@@ -98,6 +98,11 @@ def test_view_scenario_writes_pngs(tmp_path):
     assert "in_gap [ True False]" in proc.stdout
     for name in ("topdown.png", "camera.png"):
         assert (tmp_path / name).stat().st_size > 5_000
+    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+                "along=9", "offset=0.1", "perception=backbone", "+overrides.stage=harvested",
+                f"out={tmp_path / 'b'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "(backbone) at 9 m: offset +0.100 m" in proc.stdout
 
 
 def test_probe_perception_sees_the_gap(tmp_path):
@@ -113,6 +118,27 @@ def test_probe_perception_sees_the_gap(tmp_path):
     bad = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
                "perception=analytic", "along=[99]", f"out={tmp_path / 'x'}", cwd=tmp_path)
     assert bad.returncode != 0 and "positions must lie in" in bad.stderr + bad.stdout
+
+
+def test_probe_recovery_oracle_steers_back_after_kicks(tmp_path):
+    """The oracle, kicked by +-6 deg, first drifts toward the kick's side and then returns to the centre."""
+    proc = _run(str(ROOT / "recipes" / "probe_recovery.py"), f"scenarios=[{ROOT / 'tasks' / 'train_cylinders.yaml'}]",
+                "methods=[oracle]", "kicks=[-6,6]", "seeds=[0]", "directions=[1]", "spawn_at=1", "kick_at=3",
+                "follow=4", "workers=1", f"out={tmp_path / 'rec'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    runs = json.loads((tmp_path / "rec.json").read_text())["runs"]
+    assert [r["outcome"] for r in runs] == ["passed", "passed"]
+    for r in runs:
+        trace = np.array(r["trace"])
+        after = trace[trace[:, 0] > 0]
+        extreme = after[np.argmax(np.abs(after[:, 1])), 1]
+        assert np.sign(extreme) == np.sign(r["kick_deg"]) and abs(extreme) > 0.02  # pushed toward the kick
+        assert abs(r["final_offset_m"]) < abs(extreme) / 2  # and steered back
+        assert r["distance_after_kick_m"] >= 4.0
+    assert (tmp_path / "rec.png").stat().st_size > 5_000
+    bad = _run(str(ROOT / "recipes" / "probe_recovery.py"), "spawn_at=9", "kick_at=3", f"out={tmp_path / 'x'}",
+               cwd=tmp_path)
+    assert bad.returncode != 0 and "spawn_at < kick_at" in bad.stderr + bad.stdout
 
 
 @pytest.mark.slow

@@ -183,6 +183,21 @@ class Physics(dm_mujoco.Physics):
         x, y, w, qx, qy, qz = q[0], q[1], q[3], q[4], q[5], q[6]
         return np.array([x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))])
 
+    def turn_robot(self, angle: float) -> None:
+        """Rotate the robot about the vertical through its body origin by ``angle`` (rad, + counter-clockwise).
+
+        A heading disturbance for recovery tests: the body velocity turns with the body, so the robot keeps
+        driving, now in the new direction.
+        """
+        half = 0.5 * angle
+        w, x, y, z = self.data.qpos[3:7]
+        c, s = math.cos(half), math.sin(half)  # (c, 0, 0, s) * q: a world-frame yaw applied to the orientation
+        self.data.qpos[3:7] = [c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w]
+        vx, vy = self.data.qvel[0], self.data.qvel[1]  # the free joint's linear velocity is in the world frame
+        ca, sa = math.cos(angle), math.sin(angle)
+        self.data.qvel[0], self.data.qvel[1] = ca * vx - sa * vy, sa * vx + ca * vy
+        self.forward()
+
     def roll_pitch(self) -> np.ndarray:
         """Body roll and pitch (rad)."""
         w, x, y, z = self.data.qpos[3:7]

@@ -1,0 +1,239 @@
+"""Closed-loop recovery from a heading kick: does a method steer back after a disturbance at a given place?
+
+Each run spawns the robot on the lane centre at ``spawn_at`` (m along the row in the travel direction), lets
+the method drive, turns the robot in place by ``kick`` degrees (``Physics.turn_robot``: + counter-clockwise,
+the body velocity turns with it) when it passes ``kick_at``, and follows it for ``follow`` metres or until a
+collision. A kick of 0 measures the plain drive through the same stretch. Every (scenario, method, env seed,
+direction, kick) is one run; each env seed draws its own field (mixed with the scenario's seed).
+
+    python recipes/probe_recovery.py 'scenarios=[tasks/gap_row.yaml,tasks/gap_row_harvested.yaml]' \\
+        "+overrides.degraded=[{row: right, missing_plant_prob: 0.95, start: 6.1, end: 14.8}]"
+    python recipes/probe_recovery.py 'methods=[oracle]' 'kicks=[-5,5]' 'seeds=[0]' follow=2
+
+Each step's trace also holds what the heatmap says (for camera methods): the pose CF++'s keypoint geometry
+reads from its argmaxes and the row channels' entropies (nats).
+
+Writes ``<out>.json`` (runs with their traces), ``<out>.csv`` (one row per run), ``<out>_summary.csv``
+(passed and the mean peak |offset| after the kick, per scenario, method and kick) and ``<out>.png`` (offset
+against the distance from the kick, mean per method and kick, one column per scenario); prints the summary.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import dataclasses  # noqa: E402
+import itertools  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import hydra  # noqa: E402
+import numpy as np  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS  # noqa: E402
+from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
+from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
+from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy  # noqa: E402
+from lecrop_torchrl.perception.keypoints import pose_from_keypoints  # noqa: E402
+
+_POLICIES: dict[str, object] = {}  # per worker process: the backbone and the agent load once
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One recovery run (picklable: runs go to worker processes)."""
+
+    scenario: str  # YAML path
+    overrides: tuple
+    method: str
+    seed: int
+    direction: int
+    kick_deg: float
+    spawn_at: float
+    kick_at: float
+    follow: float
+    max_steps: int
+    threads: int
+
+
+#: trace columns after the distance from the kick: the true pose, then what the heatmap's argmaxes say (NaN without one)
+TRACE = ("offset_m", "heading_deg", "argmax_offset_m", "argmax_heading_deg", "entropy_left", "entropy_right")
+
+
+def _heatmap_says(td, row_spacing: float) -> tuple[float, float, float, float]:
+    """The pose CF++'s keypoint geometry reads from the heatmap's argmaxes, and the row channels' entropies."""
+    if "heatmap" not in td.keys():
+        return (math.nan,) * 4
+    heat = td["heatmap"].numpy().astype(np.float64)
+    heading, offset = pose_from_keypoints(heatmap_argmax(heat), row_spacing)
+    entropy = spatial_entropy(heat[None])[0]
+    return offset, math.degrees(heading), float(entropy[1]), float(entropy[2])
+
+
+def run_one(run: Run) -> dict:
+    """Drive ``run``; returns its outcome and its trace (distance from the kick, offset, heading)."""
+    os.environ.setdefault("LP_NUM_THREADS", str(run.threads))
+    import torch
+    from torchrl.envs.utils import step_mdp
+
+    from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.evaluation.methods import make_policy
+
+    torch.set_num_threads(run.threads)
+    if run.method not in _POLICIES:
+        _POLICIES[run.method] = make_policy(run.method)[0]
+    policy = _POLICIES[run.method]
+    torch.manual_seed(run.seed)
+    np.random.seed(run.seed % 2**32)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    scenario = load_scenario(run.scenario, **dict(run.overrides))
+    env = make_env(scenario, perception=METHODS[run.method].perception, seed=run.seed, direction=run.direction,
+                   max_steps=None)
+    td = env.reset(spawn_x=run.spawn_at)
+    kick_x, outcome, trace = None, "passed", []
+    with torch.no_grad():
+        for _ in range(run.max_steps):
+            td = env.step(policy(td))
+            nxt = td["next"]
+            along = float(nxt["info", "x_along_row"])
+            trace.append((along, float(nxt["info", "offset"]), math.degrees(float(nxt["info", "heading_error"])),
+                          *_heatmap_says(nxt, scenario.row_spacing)))
+            if bool(nxt["terminated"]):
+                kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
+                outcome = kind if kick_x is not None else f"before_kick:{kind}"
+                break
+            if bool(nxt["done"]) or (kick_x is not None and along - kick_x >= run.follow):
+                break
+            if kick_x is None and along >= run.kick_at:
+                env.base_env.physics.turn_robot(math.radians(run.kick_deg))
+                kick_x = along
+            td = step_mdp(td)
+        else:
+            outcome = "timeout"
+    env.close()
+    ref = run.kick_at if kick_x is None else kick_x
+    trace = np.array(trace)
+    after = trace[trace[:, 0] > ref] if len(trace) else trace
+    return {**dataclasses.asdict(run), "overrides": dict(run.overrides), "stage": scenario.stage,
+            "scenario_name": scenario.name, "outcome": outcome,
+            "distance_after_kick_m": round(float(trace[-1, 0] - ref), 3) if kick_x is not None else None,
+            "peak_abs_offset_m": round(float(np.abs(after[:, 1]).max()), 4) if len(after) else None,
+            "final_offset_m": round(float(trace[-1, 1]), 4), "final_heading_deg": round(float(trace[-1, 2]), 2),
+            "trace_columns": ["from_kick_m", *TRACE],
+            "trace": [[None if math.isnan(v) else v for v in row]  # JSON has no NaN
+                      for row in np.round(np.column_stack([trace[:, 0] - ref, trace[:, 1:]]), 4).tolist()]}
+
+
+def runs_for(cfg: DictConfig) -> list[Run]:
+    """The runs of ``cfg``, with its settings checked."""
+    methods = list(cfg.methods)
+    for m in methods:
+        if m not in METHODS:
+            raise SystemExit(f"probe_recovery: unknown method {m!r}; available: {sorted(METHODS)}")
+    if not 0.0 <= float(cfg.spawn_at) < float(cfg.kick_at):
+        raise SystemExit(f"probe_recovery: need 0 <= spawn_at < kick_at, got {cfg.spawn_at} and {cfg.kick_at}")
+    if float(cfg.follow) <= 0:
+        raise SystemExit(f"probe_recovery: follow={cfg.follow}: expected a positive distance (m)")
+    overrides = tuple(sorted(OmegaConf.to_container(cfg.overrides).items()))
+    return [Run(str(path), overrides, m, int(seed), int(d), float(k), float(cfg.spawn_at), float(cfg.kick_at),
+                float(cfg.follow), int(cfg.max_steps), int(cfg.threads))
+            for path, m, seed, d, k in itertools.product(cfg.scenarios, methods, cfg.seeds, cfg.directions, cfg.kicks)]
+
+
+def run_all(runs: list[Run], workers: int) -> list[dict]:
+    """``runs`` in order, on ``workers`` processes (spawned: each builds its own renderer)."""
+    bar = tqdm(total=len(runs), desc=f"{len(runs)} recovery runs x{workers}", unit="run")
+    results: list[dict | None] = [None] * len(runs)
+    if workers <= 1:
+        for i, run in enumerate(runs):
+            results[i] = run_one(run)
+            bar.update()
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_one, run): i for i, run in enumerate(runs)}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar.update()
+    bar.close()
+    return results
+
+
+def summarize(results: list[dict]) -> list[dict]:
+    """Per (scenario, method, kick): runs, passed (no collision before or after the kick), mean peak |offset|."""
+    out = []
+    for key in dict.fromkeys((r["scenario_name"], r["method"], r["kick_deg"]) for r in results):
+        sel = [r for r in results if (r["scenario_name"], r["method"], r["kick_deg"]) == key]
+        peaks = [r["peak_abs_offset_m"] for r in sel if r["peak_abs_offset_m"] is not None]
+        out.append({"scenario": key[0], "method": key[1], "kick_deg": key[2], "runs": len(sel),
+                    "passed": sum(r["outcome"] == "passed" for r in sel),
+                    "failed_before_kick": sum(r["outcome"].startswith("before_kick") for r in sel),
+                    "mean_peak_abs_offset_m": round(float(np.mean(peaks)), 4) if peaks else None})
+    return out
+
+
+def plot(results: list[dict], path: Path) -> None:
+    """Offset against the distance from the kick: each run thin, one colour per kick, one panel per scenario/method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenarios = list(dict.fromkeys(r["scenario_name"] for r in results))
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    kicks = sorted({r["kick_deg"] for r in results})
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = plt.subplots(len(methods), len(scenarios), figsize=(4.6 * len(scenarios), 2.6 * len(methods)),
+                             squeeze=False, sharex=True, sharey=True)
+    for (i, method), (j, scenario) in itertools.product(enumerate(methods), enumerate(scenarios)):
+        ax = axes[i, j]
+        sel = [r for r in results if r["method"] == method and r["scenario_name"] == scenario]
+        for r in sel:
+            t = np.array(r["trace"], dtype=float)
+            c = colors[kicks.index(r["kick_deg"]) % len(colors)]
+            ax.plot(t[:, 0], t[:, 1], color=c, lw=0.8, alpha=0.7)
+            if r["outcome"] != "passed":
+                ax.plot(t[-1, 0], t[-1, 1], "x", color=c, ms=5)
+        passed = sum(r["outcome"] == "passed" for r in sel)
+        ax.set_title(f"{method} - {scenario}: {passed}/{len(sel)} passed", fontsize=9)
+        ax.axvline(0, color="k", lw=0.5)
+        for edge in (-0.375, 0.375):
+            ax.axhline(edge, color="0.5", lw=0.5, ls=":")
+        if j == 0:
+            ax.set_ylabel("offset [m] (+ left)")
+        if i == len(methods) - 1:
+            ax.set_xlabel("distance from the kick [m]")
+    handles = [plt.Line2D([], [], color=colors[k % len(colors)], label=f"kick {kick:+g} deg")
+               for k, kick in enumerate(kicks)]
+    axes[0, -1].legend(handles=handles, fontsize=7, loc="upper right")
+    fig.suptitle("heading-kick recovery (x: collision, dotted: lane edges)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+@hydra.main(config_path="config", config_name="probe_recovery", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    results = run_all(runs_for(cfg), int(cfg.workers))
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    (Path(f"{out}.json")).write_text(json.dumps({"config": OmegaConf.to_container(cfg), "runs": results}))
+    write_csv(Path(f"{out}.csv"), [{k: v for k, v in r.items() if k not in ("trace", "overrides")} for r in results])
+    summary = summarize(results)
+    write_csv(Path(f"{out}_summary.csv"), summary)
+    plot(results, Path(f"{out}.png"))
+    for s in summary:
+        print("  ".join(f"{k} {v}" for k, v in s.items()))
+    print(f"wrote {out}.json, {out}.csv, {out}_summary.csv, {out}.png")
+
+
+if __name__ == "__main__":
+    main()

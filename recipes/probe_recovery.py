@@ -14,8 +14,9 @@ Each step's trace also holds what the heatmap says (for camera methods): the pos
 reads from its argmaxes and the row channels' entropies (nats).
 
 Writes ``<out>.json`` (runs with their traces), ``<out>.csv`` (one row per run), ``<out>_summary.csv``
-(passed and the mean peak |offset| after the kick, per scenario, method and kick) and ``<out>.png`` (offset
-against the distance from the kick, mean per method and kick, one column per scenario); prints the summary.
+(passed and the mean peak |offset| after the kick, per scenario, method and kick), ``<out>_readings.csv`` (what
+the argmax geometry reads against the true pose, in and out of gaps: :func:`readings`) and ``<out>.png`` (offset
+against the distance from the kick, every run, one panel per method and scenario); prints the summary.
 """
 
 from __future__ import annotations
@@ -61,8 +62,10 @@ class Run:
     threads: int
 
 
-#: trace columns after the distance from the kick: the true pose, then what the heatmap's argmaxes say (NaN without one)
-TRACE = ("offset_m", "heading_deg", "argmax_offset_m", "argmax_heading_deg", "entropy_left", "entropy_right")
+#: trace columns after the distance from the kick: the true pose, whether a lane row is in a gap there, then what the
+#: heatmap's argmaxes say (NaN without one)
+TRACE = ("offset_m", "heading_deg", "in_gap", "argmax_offset_m", "argmax_heading_deg", "entropy_left",
+         "entropy_right")
 
 
 def _heatmap_says(td, row_spacing: float) -> tuple[float, float, float, float]:
@@ -103,7 +106,7 @@ def run_one(run: Run) -> dict:
             nxt = td["next"]
             along = float(nxt["info", "x_along_row"])
             trace.append((along, float(nxt["info", "offset"]), math.degrees(float(nxt["info", "heading_error"])),
-                          *_heatmap_says(nxt, scenario.row_spacing)))
+                          float(nxt["info", "in_gap"].any()), *_heatmap_says(nxt, scenario.row_spacing)))
             if bool(nxt["terminated"]):
                 kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
                 outcome = kind if kick_x is not None else f"before_kick:{kind}"
@@ -180,6 +183,36 @@ def summarize(results: list[dict]) -> list[dict]:
     return out
 
 
+def readings(results: list[dict]) -> list[dict]:
+    """What the argmax keypoint geometry reads against the truth, per (scenario, method, in a gap or not).
+
+    Least squares over every step of every run: ``read offset = a + b · offset + c · heading`` and
+    ``read heading = a' + b' · offset + c' · heading`` (m, rad). On intact rows b and c' are near 1; where b is near 0
+    and c is not, the geometry turns a heading error into a false offset.
+    """
+    out = []
+    for key in dict.fromkeys((r["scenario_name"], r["method"]) for r in results):
+        traces = [np.array(r["trace"], dtype=float) for r in results if (r["scenario_name"], r["method"]) == key]
+        steps = np.concatenate(traces)
+        if np.isnan(steps[:, 4]).all():
+            continue  # no heatmap (the oracle)
+        for in_gap in (False, True):
+            sel = steps[(steps[:, 3] > 0.5) == in_gap]
+            sel = sel[~np.isnan(sel[:, 4])]
+            if len(sel) < 3:
+                continue
+            design = np.column_stack([np.ones(len(sel)), sel[:, 1], np.radians(sel[:, 2])])
+            (a, b, c), *_ = np.linalg.lstsq(design, sel[:, 4], rcond=None)
+            (a2, b2, c2), *_ = np.linalg.lstsq(design, np.radians(sel[:, 5]), rcond=None)
+            out.append({"scenario": key[0], "method": key[1], "in_gap": in_gap, "steps": len(sel),
+                        "offset_sd_m": round(float(sel[:, 1].std()), 4),  # the fit means little where these are small
+                        "heading_sd_deg": round(float(sel[:, 2].std()), 2),
+                        "offset_read_const_m": round(a, 4), "offset_read_per_offset": round(b, 3),
+                        "offset_read_per_heading_m_per_rad": round(c, 3), "heading_read_const_rad": round(a2, 4),
+                        "heading_read_per_offset_rad_per_m": round(b2, 3), "heading_read_per_heading": round(c2, 3)})
+    return out
+
+
 def plot(results: list[dict], path: Path) -> None:
     """Offset against the distance from the kick: each run thin, one colour per kick, one panel per scenario/method."""
     import matplotlib
@@ -229,10 +262,13 @@ def main(cfg: DictConfig) -> None:
     write_csv(Path(f"{out}.csv"), [{k: v for k, v in r.items() if k not in ("trace", "overrides")} for r in results])
     summary = summarize(results)
     write_csv(Path(f"{out}_summary.csv"), summary)
+    fits = readings(results)
+    if fits:
+        write_csv(Path(f"{out}_readings.csv"), fits)
     plot(results, Path(f"{out}.png"))
-    for s in summary:
+    for s in summary + fits:
         print("  ".join(f"{k} {v}" for k, v in s.items()))
-    print(f"wrote {out}.json, {out}.csv, {out}_summary.csv, {out}.png")
+    print(f"wrote {out}.json, {out}.csv, {out}_summary.csv{', ' + str(out) + '_readings.csv' if fits else ''}, {out}.png")
 
 
 if __name__ == "__main__":

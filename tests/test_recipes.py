@@ -185,6 +185,25 @@ def test_steering_law_recovers_a_known_feedback_law():
     assert (k_h, k_o, b) == pytest.approx((-2.0, -0.5, 0.1)) and r2 == pytest.approx(1.0)
 
 
+def test_recovery_readings_recover_a_known_reading():
+    """A geometry that reads offset = -1.2 m/rad x heading in the gap and the true pose elsewhere is fitted back."""
+    sys.path.insert(0, str(ROOT / "recipes"))
+    from probe_recovery import readings
+
+    rng = np.random.default_rng(0)
+    trace = []
+    for offset, heading_deg in rng.normal(0, [0.1, 5.0], size=(80, 2)):
+        in_gap = float(len(trace) % 2)
+        read_offset = -1.2 * np.radians(heading_deg) if in_gap else offset
+        trace.append([0.0, offset, heading_deg, in_gap, read_offset, heading_deg, 4.0, 4.0])
+    fits = {f["in_gap"]: f for f in readings([{"scenario_name": "s", "method": "m", "trace": trace}])}
+    assert fits[True]["offset_read_per_offset"] == pytest.approx(0.0, abs=1e-3)
+    assert fits[True]["offset_read_per_heading_m_per_rad"] == pytest.approx(-1.2, abs=1e-3)
+    assert fits[False]["offset_read_per_offset"] == pytest.approx(1.0, abs=1e-3)
+    assert fits[False]["heading_read_per_heading"] == pytest.approx(1.0, abs=1e-3)
+    assert readings([{"scenario_name": "s", "method": "oracle", "trace": [[0.0, 0.0, 0.0, 0.0] + [None] * 4]}]) == []
+
+
 def test_probe_termination_scores_the_agent_head_and_a_fresh_one():
     proc = _run(str(ROOT / "recipes" / "probe_termination.py"), "transitions=300", "updates=20", cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]

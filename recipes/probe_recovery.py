@@ -15,7 +15,7 @@ reads from its argmaxes and the row channels' entropies (nats).
 
 Writes ``<out>.json`` (runs with their traces), ``<out>.csv`` (one row per run), ``<out>_summary.csv``
 (passed and the mean peak |offset| after the kick, per scenario, method and kick), ``<out>_readings.csv`` (what
-the argmax geometry reads against the true pose, in and out of gaps: :func:`readings`) and ``<out>.png`` (offset
+the argmax geometry reads against the true pose, with the near rows in view or gone: :func:`readings`) and ``<out>.png`` (offset
 against the distance from the kick, every run, one panel per method and scenario); prints the summary.
 """
 
@@ -62,10 +62,14 @@ class Run:
     threads: int
 
 
-#: trace columns after the distance from the kick: the true pose, whether a lane row is in a gap there, then what the
-#: heatmap's argmaxes say (NaN without one)
-TRACE = ("offset_m", "heading_deg", "in_gap", "argmax_offset_m", "argmax_heading_deg", "entropy_left",
+#: trace columns after the distance from the kick: the true pose, the share of the near rows' plants present in view
+#: (the lesser of the two lane rows', 0.3-3 m ahead: ``("info", "visibility")``), then what the heatmap's argmaxes say
+#: (NaN without a heatmap)
+TRACE = ("offset_m", "heading_deg", "near_rows_present", "argmax_offset_m", "argmax_heading_deg", "entropy_left",
          "entropy_right")
+
+#: :func:`readings` regions by ``near_rows_present``: both near rows in view, both (nearly) gone, in between
+REGIONS = {"rows": (0.3, 1.0), "partial": (0.1, 0.3), "none": (0.0, 0.1)}
 
 
 def _heatmap_says(td, row_spacing: float) -> tuple[float, float, float, float]:
@@ -106,7 +110,7 @@ def run_one(run: Run) -> dict:
             nxt = td["next"]
             along = float(nxt["info", "x_along_row"])
             trace.append((along, float(nxt["info", "offset"]), math.degrees(float(nxt["info", "heading_error"])),
-                          float(nxt["info", "in_gap"].any()), *_heatmap_says(nxt, scenario.row_spacing)))
+                          float(nxt["info", "visibility"][1:].min()), *_heatmap_says(nxt, scenario.row_spacing)))
             if bool(nxt["terminated"]):
                 kind = COLLISION_KINDS[int(nxt["info", "collision_kind"])]
                 outcome = kind if kick_x is not None else f"before_kick:{kind}"
@@ -184,11 +188,11 @@ def summarize(results: list[dict]) -> list[dict]:
 
 
 def readings(results: list[dict]) -> list[dict]:
-    """What the argmax keypoint geometry reads against the truth, per (scenario, method, in a gap or not).
+    """What the argmax keypoint geometry reads against the truth, per (scenario, method, :data:`REGIONS` region).
 
     Least squares over every step of every run: ``read offset = a + b · offset + c · heading`` and
-    ``read heading = a' + b' · offset + c' · heading`` (m, rad). On intact rows b and c' are near 1; where b is near 0
-    and c is not, the geometry turns a heading error into a false offset.
+    ``read heading = a' + b' · offset + c' · heading`` (m, rad). With the rows in view b and c' are near 1; where b is
+    near 0 and c is not, the geometry turns a heading error into a false offset.
     """
     out = []
     for key in dict.fromkeys((r["scenario_name"], r["method"]) for r in results):
@@ -196,15 +200,16 @@ def readings(results: list[dict]) -> list[dict]:
         steps = np.concatenate(traces)
         if np.isnan(steps[:, 4]).all():
             continue  # no heatmap (the oracle)
-        for in_gap in (False, True):
-            sel = steps[(steps[:, 3] > 0.5) == in_gap]
+        for region, (lo, hi) in REGIONS.items():
+            present = steps[:, 3]
+            sel = steps[(present >= lo) & ((present < hi) | (hi >= 1.0))]
             sel = sel[~np.isnan(sel[:, 4])]
             if len(sel) < 3:
                 continue
             design = np.column_stack([np.ones(len(sel)), sel[:, 1], np.radians(sel[:, 2])])
             (a, b, c), *_ = np.linalg.lstsq(design, sel[:, 4], rcond=None)
             (a2, b2, c2), *_ = np.linalg.lstsq(design, np.radians(sel[:, 5]), rcond=None)
-            out.append({"scenario": key[0], "method": key[1], "in_gap": in_gap, "steps": len(sel),
+            out.append({"scenario": key[0], "method": key[1], "near_rows": region, "steps": len(sel),
                         "offset_sd_m": round(float(sel[:, 1].std()), 4),  # the fit means little where these are small
                         "heading_sd_deg": round(float(sel[:, 2].std()), 2),
                         "offset_read_const_m": round(a, 4), "offset_read_per_offset": round(b, 3),

@@ -186,21 +186,22 @@ def test_steering_law_recovers_a_known_feedback_law():
 
 
 def test_recovery_readings_recover_a_known_reading():
-    """A geometry that reads offset = -1.2 m/rad x heading in the gap and the true pose elsewhere is fitted back."""
+    """A geometry that reads offset = -1.2 m/rad x heading without near rows and the true pose with them is fitted back."""
     sys.path.insert(0, str(ROOT / "recipes"))
     from probe_recovery import readings
 
     rng = np.random.default_rng(0)
     trace = []
     for offset, heading_deg in rng.normal(0, [0.1, 5.0], size=(80, 2)):
-        in_gap = float(len(trace) % 2)
-        read_offset = -1.2 * np.radians(heading_deg) if in_gap else offset
-        trace.append([0.0, offset, heading_deg, in_gap, read_offset, heading_deg, 4.0, 4.0])
-    fits = {f["in_gap"]: f for f in readings([{"scenario_name": "s", "method": "m", "trace": trace}])}
-    assert fits[True]["offset_read_per_offset"] == pytest.approx(0.0, abs=1e-3)
-    assert fits[True]["offset_read_per_heading_m_per_rad"] == pytest.approx(-1.2, abs=1e-3)
-    assert fits[False]["offset_read_per_offset"] == pytest.approx(1.0, abs=1e-3)
-    assert fits[False]["heading_read_per_heading"] == pytest.approx(1.0, abs=1e-3)
+        present = [1.0, 0.0, 0.2][len(trace) % 3]  # share of the near rows' plants in view
+        read_offset = -1.2 * np.radians(heading_deg) if present < 0.1 else offset
+        trace.append([0.0, offset, heading_deg, present, read_offset, heading_deg, 4.0, 4.0])
+    fits = {f["near_rows"]: f for f in readings([{"scenario_name": "s", "method": "m", "trace": trace}])}
+    assert set(fits) == {"rows", "partial", "none"}
+    assert fits["none"]["offset_read_per_offset"] == pytest.approx(0.0, abs=1e-3)
+    assert fits["none"]["offset_read_per_heading_m_per_rad"] == pytest.approx(-1.2, abs=1e-3)
+    assert fits["rows"]["offset_read_per_offset"] == pytest.approx(1.0, abs=1e-3)
+    assert fits["rows"]["heading_read_per_heading"] == pytest.approx(1.0, abs=1e-3)
     assert readings([{"scenario_name": "s", "method": "oracle", "trace": [[0.0, 0.0, 0.0, 0.0] + [None] * 4]}]) == []
 
 

@@ -51,6 +51,10 @@ OMEGA_RANGE = (-0.9, 0.9)  # rad/s
 FILTER_NEW = 0.3  # a~_t = 0.3 a_t + 0.7 a~_{t-1}
 COLLISION_KINDS = ("none", "plant", "lane")
 SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
+# m above its resting height that a (re)spawned body is released from, level. On rough ground the restart from rest
+# turns the robot by ~2 deg in its first metre whatever this is (0-5 mm, or the body tilted to the ground under its
+# wheels): the wheels' traction differs while they spin up (docs/results/gap_mechanism_s16/).
+SPAWN_CLEARANCE = 0.005
 STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
 
 
@@ -375,7 +379,7 @@ class CropRow(base.Task):
         x = along if d > 0 else s.row_length - along
         y = s.lane_center(self.lane) + d * offset
         yaw = heading + (0.0 if d > 0 else math.pi)
-        z = self.ground_height(x, y) + ROBOT.body_z + 0.005
+        z = self.ground_height(x, y) + ROBOT.body_z + SPAWN_CLEARANCE
         physics.named.data.qpos["robot"] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
         physics.named.data.qvel["robot"] = 0.0
         self._streamer.update(physics, x, d, force=True)

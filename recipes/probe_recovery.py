@@ -83,7 +83,7 @@ def _heatmap_says(td, row_spacing: float) -> tuple[float, float, float, float]:
 
 
 def run_one(run: Run) -> dict:
-    """Drive ``run``; returns its outcome and its trace (distance from the kick, offset, heading)."""
+    """Drive ``run``; returns its outcome and its per-step trace (distance from the kick, then :data:`TRACE`)."""
     os.environ.setdefault("LP_NUM_THREADS", str(run.threads))
     import torch
     from torchrl.envs.utils import step_mdp
@@ -127,11 +127,13 @@ def run_one(run: Run) -> dict:
     ref = run.kick_at if kick_x is None else kick_x
     trace = np.array(trace)
     after = trace[trace[:, 0] > ref] if len(trace) else trace
+    blind = trace[trace[:, 3] < REGIONS["none"][1]] if len(trace) else trace  # steps with the near rows gone
     return {**dataclasses.asdict(run), "overrides": dict(run.overrides), "stage": scenario.stage,
             "scenario_name": scenario.name, "outcome": outcome,
             "distance_after_kick_m": round(float(trace[-1, 0] - ref), 3) if kick_x is not None else None,
             "peak_abs_offset_m": round(float(np.abs(after[:, 1]).max()), 4) if len(after) else None,
             "final_offset_m": round(float(trace[-1, 1]), 4), "final_heading_deg": round(float(trace[-1, 2]), 2),
+            "mean_abs_heading_no_rows_deg": round(float(np.abs(blind[:, 2]).mean()), 2) if len(blind) else None,
             "trace_columns": ["from_kick_m", *TRACE],
             "trace": [[None if math.isnan(v) else v for v in row]  # JSON has no NaN
                       for row in np.round(np.column_stack([trace[:, 0] - ref, trace[:, 1:]]), 4).tolist()]}

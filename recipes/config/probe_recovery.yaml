@@ -11,7 +11,7 @@ max_steps: 2000           # guard against a stuck robot (outcome "timeout")
 workers: 2                # runs at once, one process each
 threads: 1                # torch and Mesa threads per worker
 overrides: {}             # scenario fields, e.g. '+overrides.degraded=[...]'
-out: outputs/probe_recovery   # writes <out>.json, <out>.csv, <out>_summary.csv, <out>.png
+out: outputs/probe_recovery   # writes <out>.json, <out>.csv, <out>_summary.csv, <out>_readings.csv, <out>.png
 
 defaults:
   - _self_

@@ -38,6 +38,18 @@ def test_round_trip_pose_keypoints_pose(offset, heading_deg):
         assert off == pytest.approx(offset, abs=0.01)
 
 
+@pytest.mark.parametrize("offset", [-0.1, 0.0, 0.1])
+def test_intercepts_held_centred_read_a_turn_as_an_opposite_offset(offset):
+    """Row intercepts stuck where a centred robot sees them, and a VP that turns: the geometry reads the heading
+    right and an offset of -0.71 m per rad of heading, whatever the true offset (CF++ in a gap with no near rows)."""
+    for heading_deg in (-10.0, 5.0):
+        kp = keypoints_from_pose(0.0, 0.0, 0.75).copy()
+        kp[0] = keypoints_from_pose(offset, math.radians(heading_deg), 0.75)[0]  # the VP alone sees the pose
+        heading, read = pose_from_keypoints(kp, 0.75)
+        assert math.degrees(heading) == pytest.approx(heading_deg, abs=0.1)
+        assert read == pytest.approx(-0.71 * math.radians(heading_deg), abs=0.005)
+
+
 def test_env_keypoints_match_the_geometry_module():
     env = make_env(TASKS / "train_cylinders.yaml", perception="none", terrain={"roughness": 0.0, "bump_height": 0.0})
     td = env.reset(spawn_x=5.0)

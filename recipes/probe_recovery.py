@@ -37,12 +37,11 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from lecrop_torchrl.envs.crop_row import COLLISION_KINDS  # noqa: E402
+from lecrop_torchrl.evaluation.experiments import map_processes, policy_for  # noqa: E402
 from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
 from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
 from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy  # noqa: E402
 from lecrop_torchrl.perception.keypoints import pose_from_keypoints  # noqa: E402
-
-_POLICIES: dict[str, object] = {}  # per worker process: the backbone and the agent load once
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,12 +88,9 @@ def run_one(run: Run) -> dict:
     from torchrl.envs.utils import step_mdp
 
     from lecrop_torchrl.envs import load_scenario, make_env
-    from lecrop_torchrl.evaluation.methods import make_policy
 
     torch.set_num_threads(run.threads)
-    if run.method not in _POLICIES:
-        _POLICIES[run.method] = make_policy(run.method)[0]
-    policy = _POLICIES[run.method]
+    policy = policy_for(run.method)[0]
     torch.manual_seed(run.seed)
     np.random.seed(run.seed % 2**32)
     if hasattr(policy, "reset"):
@@ -157,22 +153,11 @@ def runs_for(cfg: DictConfig) -> list[Run]:
 
 def run_all(runs: list[Run], workers: int) -> list[dict]:
     """``runs`` in order, on ``workers`` processes (spawned: each builds its own renderer)."""
-    bar = tqdm(total=len(runs), desc=f"{len(runs)} recovery runs x{workers}", unit="run")
     results: list[dict | None] = [None] * len(runs)
-    if workers <= 1:
-        for i, run in enumerate(runs):
-            results[i] = run_one(run)
+    with tqdm(total=len(runs), desc=f"{len(runs)} recovery runs x{workers}", unit="run") as bar:
+        for i, result in map_processes(run_one, runs, workers):
+            results[i] = result
             bar.update()
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_one, run): i for i, run in enumerate(runs)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                bar.update()
-    bar.close()
     return results
 
 
@@ -202,8 +187,8 @@ def readings(results: list[dict]) -> list[dict]:
         steps = np.concatenate(traces)
         if np.isnan(steps[:, 4]).all():
             continue  # no heatmap (the oracle)
+        present = steps[:, 3]
         for region, (lo, hi) in REGIONS.items():
-            present = steps[:, 3]
             sel = steps[(present >= lo) & ((present < hi) | (hi >= 1.0))]
             sel = sel[~np.isnan(sel[:, 4])]
             if len(sel) < 3:

@@ -94,15 +94,38 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
 _POLICIES: dict[str, tuple[Any, Any]] = {}
 
 
-def _policy(job: Job):
-    """The job's policy and method spec, built once per process (the backbone and the agent load once)."""
+def policy_for(method: str, **options: Any):
+    """``make_policy(method, **options)``, built once per process (the backbone and the agent load once)."""
     from lecrop_torchrl.evaluation.methods import make_policy
 
-    options = {**dict(job.options), **({"checkpoint": job.agent} if job.agent else {})}
-    key = json.dumps([job.method, options], sort_keys=True, default=str)
+    key = json.dumps([method, options], sort_keys=True, default=str)
     if key not in _POLICIES:
-        _POLICIES[key] = make_policy(job.method, **options)
+        _POLICIES[key] = make_policy(method, **options)
     return _POLICIES[key]
+
+
+def _policy(job: Job):
+    """The job's policy and method spec (:func:`policy_for` its method and options)."""
+    return policy_for(job.method, **{**dict(job.options), **({"checkpoint": job.agent} if job.agent else {})})
+
+
+def map_processes(fn, items: list, workers: int):
+    """``(index, fn(item))`` for every item: in this process and in order for ``workers`` <= 1, else as they finish
+    on ``workers`` spawned processes (spawned, not forked: each builds its own renderer and networks). No pool is
+    started for no items."""
+    if workers <= 1:
+        for i, item in enumerate(items):
+            yield i, fn(item)
+        return
+    if not items:
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -278,19 +301,11 @@ def run_jobs(jobs: list[Job], *, backend: str = "process", workers: int = 2,
         bar.update(1)
 
     try:
-        if backend == "serial" or workers <= 1 and backend == "process":
-            for i in todo:
-                finish(i, run_job(jobs[i]))
+        if backend in ("serial", "process"):
+            for k, record in map_processes(run_job, [jobs[i] for i in todo], 1 if backend == "serial" else workers):
+                finish(todo[k], record)
         elif not todo:
-            pass  # everything came from the cache: start no worker pool or Ray
-        elif backend == "process":
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(run_job, jobs[i]): i for i in todo}
-                for fut in as_completed(futures):
-                    finish(futures[fut], fut.result())
+            pass  # everything came from the cache: start no Ray
         else:
             import ray
 

@@ -18,7 +18,7 @@ from lecrop_torchrl.world_model import (
     two_hot,
     two_hot_decode,
 )
-from lecrop_torchrl.world_model.networks import FastMish, native_bf16
+from lecrop_torchrl.world_model.networks import FastDropout, FastMish, make_mlp, native_bf16
 
 torch.set_num_threads(1)
 
@@ -85,6 +85,29 @@ def test_fast_mish_equals_mish():
     xb = x.bfloat16()
     assert FastMish()(xb).dtype == torch.bfloat16
     assert torch.allclose(FastMish()(xb).float(), torch.nn.functional.mish(xb.float()), atol=0.5, rtol=1e-2)
+
+
+def test_fast_dropout_drops_p_unbiased_own_mask_per_vmapped_member():
+    """Drop rate p within binomial bounds, kept elements scaled to an unbiased mean, the gradient through the
+    same mask, each member of a vmapped call its own mask, the identity in eval mode; make_mlp uses it."""
+    p, n = 0.01, 5 * 768 * 512
+    x = torch.full((5, 768, 512), 2.0, requires_grad=True)
+    torch.manual_seed(0)
+    y = torch.vmap(FastDropout(p), randomness="different")(x)
+    dropped = y == 0
+    rate = dropped.double().mean().item()
+    assert abs(rate - p) < 5 * (p * (1 - p) / n) ** 0.5  # 5 sigma of a binomial rate
+    kept = y[~dropped]
+    assert torch.allclose(kept, torch.full_like(kept, 2.0 * 65536 / (65536 - round(p * 65536))))
+    assert abs(y.double().mean().item() - 2.0) < 5 * 2.0 * (p / (1 - p) / n) ** 0.5  # unbiased
+    y.sum().backward()
+    assert torch.equal(x.grad == 0, dropped)
+    agree = (dropped[0] == dropped[1]).double().mean().item()  # independent masks: 1 - 2p(1-p)
+    assert abs(agree - (1 - 2 * p * (1 - p))) < 2e-3
+    assert torch.equal(FastDropout(0.5).eval()(x), x) and torch.equal(FastDropout(0.0)(x), x)
+    assert torch.all(FastDropout(1.0)(x) == 0)
+    net = make_mlp(4, 3, [8, 8], dropout=p)
+    assert [type(m).__name__ for m in net if isinstance(m, torch.nn.Dropout)] == ["FastDropout", "Dropout"]
 
 
 @pytest.mark.parametrize(("flags", "native"), [("avx512f avx512_bf16", True), ("avx512f amx_tile amx_bf16", True),

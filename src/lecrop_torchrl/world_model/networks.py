@@ -19,7 +19,7 @@ from torchrl.modules import MLP
 
 from .math import SimNorm
 
-__all__ = ["ConvHeatmapEncoder", "FastMish", "make_mlp", "native_bf16", "warn_emulated_bf16"]
+__all__ = ["ConvHeatmapEncoder", "FastDropout", "FastMish", "make_mlp", "native_bf16", "warn_emulated_bf16"]
 
 
 @functools.cache  # the flags do not change while the process runs: read them once
@@ -69,6 +69,31 @@ class FastMish(nn.Module):
         return out if out.dtype == x.dtype else out.to(x.dtype)
 
 
+class FastDropout(nn.Dropout):
+    """Dropout whose mask takes 16 random bits per element: one 64-bit draw serves four elements.
+
+    ``F.dropout`` draws its mask with ``bernoulli_``, one Mersenne-Twister number per element (~10 ns on this
+    CPU): ~22 ms of an update's [5, 768, 512] Q activations, where a multiply of that tensor takes 0.3 ms.
+    Here ``torch.randint`` over the whole int64 range is viewed as int16 and an element is dropped where its
+    16 bits fall below ``round(p·65536) − 32768``, so ``p`` is rounded to a multiple of 1/65536 (0.01 →
+    0.010010) and the kept elements are scaled by the exact ``1 / (1 − p)`` of that rounding: still an
+    unbiased estimate of the input. Works inside ``torch.vmap(..., randomness="different")`` (TorchRL's
+    ensemble call), each member its own mask. Same module type as ``nn.Dropout`` for everything that
+    inspects the network (the planners skip it, checkpoints hold no state for it).
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        drop = round(self.p * 65536)
+        if drop >= 65536:
+            return torch.zeros_like(x)
+        n = x.shape[-1]
+        bits = torch.randint(-(2**63), 2**63 - 1, (*x.shape[:-1], (n + 3) // 4), dtype=torch.int64, device=x.device)
+        keep = bits.view(torch.int16)[..., :n] >= drop - 32768
+        return torch.where(keep, x * (65536 / (65536 - drop)), 0.0)
+
+
 def make_mlp(
     in_features: int,
     out_features: int,
@@ -84,7 +109,8 @@ def make_mlp(
         in_features / out_features: input and output sizes.
         hidden: hidden widths.
         simnorm_dim: if given, the output is LayerNorm → SimNorm(simnorm_dim) (latent heads).
-        dropout: dropout after the *first* hidden linear only (TD-MPC2's Q-functions).
+        dropout: dropout after the *first* hidden linear only (TD-MPC2's Q-functions), as
+            :class:`FastDropout`.
         zero_last: zero the last weight (TD-MPC2 does this for reward and Q heads so the
             initial predictions are 0).
     """
@@ -100,8 +126,10 @@ def make_mlp(
         activate_last_layer=False,
     )
     if dropout:
-        for layer in [m for m in net.children() if isinstance(m, nn.Dropout)][1:]:
-            layer.p = 0.0
+        first, *rest = [i for i, m in enumerate(net) if isinstance(m, nn.Dropout)]
+        net[first] = FastDropout(dropout)
+        for i in rest:
+            net[i].p = 0.0
     if simnorm_dim is not None:
         net.append(nn.LayerNorm(out_features))
         net.append(SimNorm(simnorm_dim))

@@ -120,7 +120,7 @@ def refine(ref: dict, data: dict, start: SurrogateParams, start_score: float, ma
     seen: dict = {}
 
     def objective(x: np.ndarray) -> float:
-        cand = dataclasses.replace(start, **{n: float(v) for n, v in zip(names, x)})
+        cand = dataclasses.replace(start, **{n: float(v) for n, v in zip(names, x, strict=True)})
         score = mismatch(condition_stats(surrogate_heatmaps(data, cand), data), ref)
         if progress is not None:
             progress()

@@ -68,7 +68,8 @@ class _Mlp:
 
     def rest(self, h: torch.Tensor) -> torch.Tensor:
         """Everything after the first linear's output ``h`` (snapshot dtype); fp32 out."""
-        for (w, b), ln in zip(self.linears[1:], self.norms):
+        # a latent head has one LayerNorm more than hidden layers (before SimNorm): zip stops before it
+        for (w, b), ln in zip(self.linears[1:], self.norms, strict=False):
             h = F.linear(_MISH(ln(h.float())).to(self.dtype), w, b)
         h = h.float()
         return h if self.simnorm is None else self.simnorm(self.norms[-1](h))

@@ -241,13 +241,16 @@ def test_conv_encoder_option():
     assert td["latent"].shape == (2, 32)
 
 
-def test_fast_simnorm_equals_torchrl_simplicial_normalization():
+@pytest.mark.parametrize("transposed", [False, True])
+def test_fast_simnorm_equals_torchrl_simplicial_normalization(transposed):
     from torchrl.modules.models.tdmpc2 import SimplicialNormalization
 
     from lecrop_torchrl.world_model import SimNorm
 
     x = torch.randn(3, 5, 64, generator=torch.Generator().manual_seed(0), requires_grad=True)
-    ours, ref = SimNorm(8)(x), SimplicialNormalization(8)(x)
+    sn = SimNorm(8)
+    sn.transposed = transposed  # both layouts, whichever this CPU picks by default
+    ours, ref = sn(x), SimplicialNormalization(8)(x)
     assert torch.allclose(ours, ref, atol=1e-6)
     g1 = torch.autograd.grad((ours * torch.arange(64.0)).sum(), x)[0]
     g2 = torch.autograd.grad((ref * torch.arange(64.0)).sum(), x)[0]

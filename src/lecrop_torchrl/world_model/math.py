@@ -22,21 +22,36 @@ __all__ = [
     "two_hot_decode",
 ]
 
+def _transposed_softmax_is_faster() -> bool:
+    """Whether SimNorm should take its softmax over a transposed layout on this CPU (its kernels are AVX-512)."""
+    return torch.backends.cpu.get_cpu_capability() == "AVX512"
+
+
 class SimNorm(SimplicialNormalization):
     """Simplicial normalisation: softmax over consecutive groups of ``dim`` features.
 
-    Same function as TorchRL's ``SimplicialNormalization``; the softmax is taken over a
-    transposed, contiguous ``[..., dim, groups]`` view because ``aten::_softmax`` over a
-    last dimension of 8 is not vectorised on CPU (measured ~6x slower than this layout;
-    it was ~17 % of a planning call). Low-precision inputs are normalised in fp32.
+    Same function as TorchRL's ``SimplicialNormalization``. Which layout is faster for the softmax over
+    groups of 8 depends on the CPU's vector width (measured, torch 2.13, [256, 512] latents): with AVX-512
+    kernels ``aten::_softmax`` over a last dimension of 8 is not vectorised, and a transposed, contiguous
+    ``[..., dim, groups]`` view was ~6x faster (it was ~17 % of a planning call); with AVX2 kernels the plain
+    last-dimension softmax is the faster one (578 against 846 µs forward, 881 against 1708 µs forward +
+    backward, one thread, Zen 3). ``transposed`` picks the layout (default: by
+    ``torch.backends.cpu.get_cpu_capability()``; the plain one on other devices). Low-precision inputs are
+    normalised in fp32.
     """
+
+    #: softmax over a transposed copy (faster with AVX-512 kernels); ``False``: over the last dimension
+    transposed: bool = _transposed_softmax_is_faster()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[-1] % self.dim:
             raise ValueError(f"The last input dimension must be divisible by dim={self.dim}, got {x.shape[-1]}.")
         shape = x.shape
-        groups = x.float().reshape(*shape[:-1], -1, self.dim).transpose(-1, -2).contiguous()
-        out = torch.softmax(groups, dim=-2).transpose(-1, -2).reshape(shape)
+        groups = x.float().reshape(*shape[:-1], -1, self.dim)
+        if self.transposed and x.device.type == "cpu":
+            out = torch.softmax(groups.transpose(-1, -2).contiguous(), dim=-2).transpose(-1, -2).reshape(shape)
+        else:
+            out = torch.softmax(groups, dim=-1).reshape(shape)
         return out.to(x.dtype) if x.dtype != torch.float32 else out
 
 

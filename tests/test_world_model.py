@@ -163,6 +163,33 @@ def test_loss_falls_over_50_updates_on_a_fixed_batch():
     assert learner.num_updates == 50
 
 
+def test_fused_adam_updates_as_the_default_adam_and_stays_fused_after_loading_an_old_state():
+    torch.manual_seed(0)
+    agent = tiny_agent()
+    learner = TdMpc2Learner(agent)
+    reference = tiny_agent()
+    reference.load_state_dict(agent.state_dict())
+    ref_opt = torch.optim.Adam(  # the learner's model optimiser as it was before fused=True
+        [{"params": reference.encoder_parameters(), "lr": agent.cfg.lr * agent.cfg.enc_lr_scale},
+         {"params": reference.model_parameters(), "lr": agent.cfg.lr}], lr=agent.cfg.lr)
+    params = list(agent.encoder_parameters()) + list(agent.model_parameters())
+    ref_params = list(reference.encoder_parameters()) + list(reference.model_parameters())
+    for step in range(5):
+        grads = [torch.randn(p.shape, generator=torch.Generator().manual_seed(step * 100 + i)) for i, p in
+                 enumerate(params)]
+        for p, q, g in zip(params, ref_params, grads, strict=True):
+            p.grad, q.grad = g.clone(), g.clone()
+        learner.optim_model.step()
+        ref_opt.step()
+    assert max((p - q).abs().max().item() for p, q in zip(params, ref_params, strict=True)) < 1e-5
+    state = learner.state_dict()
+    state["optim_model"] = ref_opt.state_dict()  # a checkpoint written by the multi-tensor Adam (fused=None)
+    learner.load_state_dict(state)
+    assert all(g["fused"] for o in (learner.optim_model, learner.optim_actor) for g in o.param_groups)
+    learner.update(random_batch(agent))  # and it steps from the loaded state
+    assert learner.optim_model.state[params[0]]["step"].item() == 6
+
+
 def _outputs(agent: TdMpc2Agent, obs: torch.Tensor) -> dict[str, torch.Tensor]:
     agent.eval()
     with torch.no_grad():

@@ -61,7 +61,10 @@ class FastMish(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
         xf = x if x.dtype == torch.float32 else x.float()
-        if torch.is_grad_enabled() and xf.requires_grad:
+        # while autograd records, aten::mish (its fused backward); not ``xf.requires_grad``, which reads False
+        # on vmap's batched tensors: the Q ensemble trains under vmap, and there the exp form's autograd chain
+        # made its forward + backward ~9 % slower (326 → 296 ms, `paper` update's [5, 256, 3, 512], one thread)
+        if torch.is_grad_enabled():
             out = F.mish(xf)
         else:
             e = xf.clamp(max=20.0).exp_()

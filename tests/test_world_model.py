@@ -84,14 +84,16 @@ def test_fast_mish_equals_mish():
     assert torch.allclose(xg.grad.double(), xr.grad, atol=1e-5)
     xb = x.bfloat16()
     assert FastMish()(xb).dtype == torch.bfloat16
-    # autograd inside vmap (how the Q ensemble trains) takes aten::mish, whose backward is one fused kernel
+    # autograd inside vmap (how the Q ensemble trains): the closed-form backward, the same gradient as aten::mish's
     from torch.profiler import profile
 
     w = torch.randn(3, 8, 8, requires_grad=True)
+    inputs = torch.randn(16, 8) * 4
     with profile() as prof:
-        torch.vmap(lambda wi: FastMish()(x[:8] @ wi))(w).sum().backward()
-    ops = {e.key for e in prof.key_averages()}
-    assert "aten::mish_backward" in ops and "aten::exp_" not in ops
+        ours = torch.autograd.grad(torch.vmap(lambda wi: FastMish()(inputs @ wi))(w).sum(), w)[0]
+    ref = torch.autograd.grad(torch.vmap(lambda wi: torch.nn.functional.mish(inputs @ wi))(w).sum(), w)[0]
+    assert torch.allclose(ours, ref, atol=1e-5)
+    assert "aten::reciprocal_" in {e.key for e in prof.key_averages()}  # not autograd through the exp form
     assert torch.allclose(FastMish()(xb).float(), torch.nn.functional.mish(xb.float()), atol=0.5, rtol=1e-2)
 
 

@@ -44,31 +44,59 @@ def warn_emulated_bf16(what: str) -> None:
                       "bf16 is emulated and slower than fp32 here", RuntimeWarning, stacklevel=3)
 
 
+def _mish_exp(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(mish(x), eˣ)`` as ``x − 2x / (n + 2)``, ``n = eˣ (eˣ + 2)``; ``x`` clamped at 20 inside the exponential."""
+    e = x.clamp(max=20.0).exp_()
+    return torch.addcdiv(x, x, e.add(2.0).mul_(e).add_(2.0), value=-2.0), e
+
+
+class _MishClosedForm(torch.autograd.Function):
+    """Mish in the ``exp`` form with its derivative in closed form (vmap rule generated: the Q ensemble trains under vmap).
+
+    With ``d = n + 2``: ``mish'(x) = tanh(sp) + x σ(x) sech²(sp) = (n + 4 x eˣ (eˣ + 1) / d) / d``
+    (``tanh(sp) = n / d``, ``σ(x) sech²(sp) = 4 eˣ (eˣ + 1) / d²``): no transcendental call in the backward.
+    """
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return _mish_exp(x)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output) -> None:
+        ctx.save_for_backward(inputs[0], output[1])
+        ctx.mark_non_differentiable(output[1])
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor, _grad_e: torch.Tensor) -> torch.Tensor:
+        x, e = ctx.saved_tensors
+        n = e.add(2.0).mul_(e)
+        r = n.add(2.0).reciprocal_()  # 1 / d
+        q = x * e
+        q = torch.addcmul(q, q, e).mul_(r).mul_(4.0)  # 4 x eˣ (eˣ + 1) / d
+        return grad * n.add_(q).mul_(r)
+
+
 class FastMish(nn.Module):
-    """Mish, ``x · tanh(softplus(x))``; without autograd written as ``x − 2x / (n + 2)``, ``n = eˣ (eˣ + 2)``.
+    """Mish, ``x · tanh(softplus(x))``, written as ``x − 2x / (n + 2)``, ``n = eˣ (eˣ + 2)``.
 
     The same function as ``nn.Mish`` (``tanh(log(1 + eˣ)) = ((1 + eˣ)² − 1) / ((1 + eˣ)² + 1)``; max abs
-    difference ~1e-6 in fp32). Inference (planning) takes the ``exp`` form in place: ``aten::mish`` and
-    ``aten::softplus`` are slow forward kernels on this CPU build (measured: ~3× this form on a [272, 512]
-    block). With autograd it calls ``aten::mish``, whose fused
-    backward beats autograd through the ``exp`` form (10 vs 20 ms forward + backward on the update's
-    [5, 256, 3, 512] Q activations, measured interleaved). ``x`` is clamped at 20 inside the exponential
-    (``n / (n + 2)`` is 1 in fp32 there), so nothing overflows. The ``x − 2x / (n + 2)`` form (one fused
-    ``addcdiv``, two allocations instead of four) made the shipped agent's batch-1 plan ~5 % faster than
-    ``x · n / (n + 2)`` (91.3 → 86.5 ms, one thread, interleaved; same-seed actions within 6e-8).
+    difference ~1e-6 in fp32, gradient ~2e-7). ``aten::mish`` and ``aten::softplus`` are slow kernels on these
+    CPUs (measured: ~3× this form forward on a [272, 512] block). Inference (planning) runs the form in place;
+    with autograd a closed-form backward (:class:`_MishClosedForm`; forward + backward on one thread, Zen 3:
+    0.9 against 2.3 ms for ``aten::mish`` on [256, 512], 17.4 against 31.7 ms on the update's [5, 256, 3, 512]
+    Q activations). ``x`` is clamped at 20 inside the exponential (``n / (n + 2)`` is 1 in fp32 there), so
+    nothing overflows. The ``x − 2x / (n + 2)`` form (one fused ``addcdiv``, two allocations instead of four)
+    made the shipped agent's batch-1 plan ~5 % faster than ``x · n / (n + 2)`` (91.3 → 86.5 ms, one thread,
+    interleaved; same-seed actions within 6e-8).
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
         xf = x if x.dtype == torch.float32 else x.float()
-        # while autograd records, aten::mish (its fused backward); not ``xf.requires_grad``, which reads False
-        # on vmap's batched tensors: the Q ensemble trains under vmap, and there the exp form's autograd chain
-        # made its forward + backward ~9 % slower (326 → 296 ms, `paper` update's [5, 256, 3, 512], one thread)
-        if torch.is_grad_enabled():
-            out = F.mish(xf)
-        else:
-            e = xf.clamp(max=20.0).exp_()
-            out = torch.addcdiv(xf, xf, e.add(2.0).mul_(e).add_(2.0), value=-2.0)
+        # keyed on grad mode, not ``xf.requires_grad``: that reads False on vmap's batched tensors
+        out = _MishClosedForm.apply(xf)[0] if torch.is_grad_enabled() else _mish_exp(xf)[0]
         return out if out.dtype == x.dtype else out.to(x.dtype)
 
 

@@ -13,7 +13,6 @@ import functools
 import warnings
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MLP
 

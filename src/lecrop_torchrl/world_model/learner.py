@@ -21,6 +21,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
+from torch.autograd.graph import increment_version
 
 from .agent import TdMpc2Agent
 from .loss import EpisodicTdMpc2Loss
@@ -120,7 +121,7 @@ class TdMpc2Learner:
         params = [p for g in self.optim_model.param_groups for p in g["params"]]
         grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip_norm)
         self._check("model grad norm", grad_norm)
-        self.optim_model.step()
+        _step(self.optim_model)
 
         # Dyna-style policy learning on the imagined latent rollout of the model step.
         with self._autocast():
@@ -131,7 +132,7 @@ class TdMpc2Learner:
         actor_loss.backward()
         pi_grad_norm = torch.nn.utils.clip_grad_norm_(self.agent.policy_prior.parameters(), cfg.grad_clip_norm)
         self._check("actor grad norm", pi_grad_norm)
-        self.optim_actor.step()
+        _step(self.optim_actor)
         self.agent.q_ensemble.soft_update_target(cfg.tau)
         self.num_updates += 1
         extra = {"loss_termination": float(meta["loss_termination"])} if "loss_termination" in meta.keys() else {}
@@ -164,6 +165,16 @@ class TdMpc2Learner:
                 group.update(fused=True, foreach=None)
         self.loss.scale.load_state_dict(state["scale"])
         self.num_updates = int(state["num_updates"])
+
+
+def _step(optim: torch.optim.Optimizer) -> None:
+    """``optim.step()``, then the parameters' version counters bumped as any in-place write would.
+
+    The fused Adam kernel writes the parameters without bumping them (measured: ``_version`` stays put), and
+    the planner's weight snapshot (``planning/networks.py``) re-takes itself only when a version changed.
+    """
+    optim.step()
+    increment_version([p for group in optim.param_groups for p in group["params"]])
 
 
 def is_finite_metrics(metrics: dict[str, float]) -> bool:

@@ -5,7 +5,8 @@ recipes/bench_agent.py [key=value ...]`` runs it alone (prints a table, writes `
 
 Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` torch threads):
 * ``plan_b1`` / ``plan_b16``: one planner call for 1 / 16 envs, ``paper`` config, observation
-  13442, action 2 — ours fp32 (the modules), ours bf16 (the planner's bf16 weight snapshot,
+  13442, action 2 — ours fp32 (the planner's default, its fp32 weight snapshot), ours fp32 through the
+  modules themselves (``fused=False``, the reference), ours bf16 (the bf16 weight snapshot,
   ``planning/networks.py``), stock ``TdMpc2Planner`` (which loops over envs in Python) on stock
   components built by TorchRL's own TD-MPC2 factories;
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
@@ -17,7 +18,7 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
   reachable on this CPU at all;
 * ``equivalence``: the bf16 planner's actions against fp32's on the same states and seeds, beside
   fp32's own seed-to-seed spread (the stated tolerance: bf16 must not move actions more than re-seeding
-  fp32 does), and the same snapshot in fp32 (``fused=True``) against the modules (within 1e-3: the
+  fp32 does), and the fp32 snapshot (the default) against the modules (within 1e-3: the
   fused layout is right, what bf16 moves is rounding), on a trained checkpoint when ``checkpoint=`` is
   given.
 """
@@ -214,8 +215,8 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         agent = TdMpc2Agent(_agent_cfg("paper"), opts["obs_dim"], opts["action_dim"])
         _perturb(agent)
         obs = torch.rand(opts["equiv_states"], opts["obs_dim"])
-    fp32 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False)
-    snap = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, fused=True)
+    fp32 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, fused=False)  # the modules: the reference
+    snap = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False)
     bf16 = BatchedTdMpc2Planner(agent, mode="full", expose_plan=False, bf16=True)
 
     def act(planner, seed):
@@ -265,6 +266,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     _perturb(ours)
     wm, pi, q = build_stock(cfg, D, A)
     p32 = BatchedTdMpc2Planner(ours, expose_plan=True)
+    pmod = BatchedTdMpc2Planner(ours, expose_plan=True, fused=False)
     p16 = BatchedTdMpc2Planner(ours, expose_plan=True, bf16=True)
     stock = stock_planner(cfg, wm, pi, q, A)
     figures: dict[str, Any] = {"plan": {}, "update": {}}
@@ -273,6 +275,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
             "ours_fp32": median_ms(lambda td=td: p32(td.clone()), reps),
+            "ours_fp32_modules": median_ms(lambda td=td: pmod(td.clone()), reps),
             "ours_bf16": median_ms(lambda td=td: p16(td.clone()), reps),
             "stock": median_ms(lambda td=td: stock(td.clone()), reps if batch == 1 else int(opts["stock_b16_reps"]), warmup=1),
         }
@@ -329,13 +332,14 @@ def _floor_cells(r: dict[str, Any]) -> str:
 
 def format_table(fig: dict[str, Any]) -> str:
     lines = [f"machine: {fig['machine']}", "",
-             f"{'figure':<22}{'ours fp32':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"
+             f"{'figure':<22}{'ours fp32':>12}{'fp32 mod.':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"
              f"{'GFLOP':>8}{'floor':>10}{'goal':>7}"]
     for k, r in fig["plan"].items():
-        lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+        lines.append(f"{'plan ' + k + ' (ms)':<22}{r['ours_fp32']:>12.1f}{r['ours_fp32_modules']:>12.1f}"
+                     f"{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
                      f"{r['speedup_fp32_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}{_floor_cells(r)}")
     for k, r in fig["update"].items():
-        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
+        lines.append(f"{'update ' + k + ' (ms)':<22}{r['ours']:>12.1f}{'-':>12}{r['ours_bf16']:>12.1f}{r['stock']:>12.1f}"
                      f"{r['speedup_vs_stock']:>9.2f}{r['speedup_bf16_vs_stock']:>9.2f}{_floor_cells(r)}")
     lines.append(f"floor = matrix-product GFLOP of one fp32 call at this machine's measured fp32 product rate "
                  f"({fig['machine']['gemm_gflops']:.0f} GFLOP/s): no fp32 implementation beats it here")

@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from lecrop_torchrl.planning import PLAN_KEYS, BatchedTdMpc2Planner
-from lecrop_torchrl.planning.networks import ModuleNetworks, SnapshotNetworks
+from lecrop_torchrl.planning.networks import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
 from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent
 
 torch.set_num_threads(1)
@@ -58,26 +58,44 @@ def test_each_network_call_matches_the_modules(dtype, tol):
 def test_snapshot_follows_parameter_updates_and_only_then(dtype):
     ag = agent()
     b16 = SnapshotNetworks(ag, dtype)
-    fused = b16.dyn_rew_w
+    fused = b16.w_z
     before = b16.dyn.linears[0][0]
     b16.refresh()
-    assert b16.dyn.linears[0][0] is before and b16.dyn_rew_w is fused  # nothing changed: no new snapshot
+    assert b16.dyn.linears[0][0] is before and b16.w_z is fused  # nothing changed: no new snapshot
     opt = torch.optim.SGD(ag.parameters(), lr=1.0)
     for p in ag.parameters():
         p.grad = torch.ones_like(p)
     opt.step()
     b16.refresh()
-    assert b16.dyn.linears[0][0] is not before and b16.dyn_rew_w is not fused  # re-taken, the fused copy too
+    assert b16.dyn.linears[0][0] is not before and b16.w_z is not fused  # re-taken, the fused copy too
     w = ag.world_model.dynamics.module[0].weight
     assert torch.allclose(b16.dyn.linears[0][0].float(), w, atol=0.02 * w.abs().max().item())
-    assert torch.allclose(b16.dyn_rew_w[: w.shape[0]].float(), w, atol=0.02 * w.abs().max().item())
+    assert torch.allclose(b16.w_z[: w.shape[0]].float(), w[:, : b16.latent_dim], atol=0.02 * w.abs().max().item())
+
+
+def test_snapshot_follows_the_learners_updates():
+    """The learner's fused Adam writes the weights in place: the default (snapshot) planner must see it."""
+    from lecrop_torchrl.world_model import TdMpc2Learner
+
+    ag = agent()
+    planner = BatchedTdMpc2Planner(ag, fused=True)
+    learner = TdMpc2Learner(ag)
+    B, H = 8, ag.cfg.horizon
+    batch = TensorDict({"observation": torch.rand(B, H, 20), "action": torch.rand(B, H, 2) * 2 - 1,
+                        "next": {"observation": torch.rand(B, H, 20), "reward": torch.rand(B, H, 1),
+                                 "terminated": torch.zeros(B, H, 1, dtype=torch.bool)}}, [B, H])
+    learner.update(batch)
+    planner.nets.refresh()
+    w = ag.world_model.dynamics.module[0].weight
+    assert torch.equal(planner.nets.dyn.linears[0][0], w.detach())
+    assert torch.equal(planner.nets.w_z[: w.shape[0]], w.detach()[:, : ag.cfg.latent_dim])
 
 
 def _plans(ag, mode: str) -> dict[str, TensorDict]:
     """One deterministic plan of 6 envs through the modules, the fp32 snapshot and the bf16 snapshot, same seed."""
     td = TensorDict({"observation": torch.rand(6, 20), "is_init": torch.ones(6, 1, dtype=torch.bool)}, [6])
     out = {}
-    for name, kw in {"modules": {}, "fp32": dict(fused=True), "bf16": dict(bf16=True)}.items():
+    for name, kw in {"modules": dict(fused=False), "fp32": {}, "bf16": dict(bf16=True)}.items():
         torch.manual_seed(0)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             out[name] = BatchedTdMpc2Planner(ag, mode=mode, **kw)(td.clone())
@@ -112,14 +130,17 @@ def test_bf16_planner_plans_like_fp32(mode):
 def test_unsupported_networks_are_rejected_clearly():
     ag = agent()
     ag.world_model.dynamics.module = torch.nn.Sequential(torch.nn.Linear(66, 64), torch.nn.ReLU(), torch.nn.Linear(64, 64))
-    with pytest.raises(TypeError, match="unexpected layer layout"):
+    with pytest.raises(UnsupportedNetworksError, match="unexpected layer layout"):
         SnapshotNetworks(ag)
+    assert isinstance(BatchedTdMpc2Planner(ag).nets, ModuleNetworks)  # the default falls back to the modules
+    with pytest.raises(UnsupportedNetworksError):
+        BatchedTdMpc2Planner(ag, fused=True)
     with pytest.raises(ValueError, match="dtype"):
         SnapshotNetworks(agent(), torch.float16)
 
 
-def test_the_planner_plans_through_the_modules_unless_asked():
+def test_the_planner_plans_on_the_fp32_snapshot_unless_asked():
     ag = agent()
-    assert isinstance(BatchedTdMpc2Planner(ag).nets, ModuleNetworks)
-    assert BatchedTdMpc2Planner(ag, fused=True).nets.dtype == torch.float32
+    assert isinstance(BatchedTdMpc2Planner(ag, fused=False).nets, ModuleNetworks)
+    assert BatchedTdMpc2Planner(ag).nets.dtype == torch.float32
     assert BatchedTdMpc2Planner(ag, bf16=True).nets.dtype == torch.bfloat16

@@ -19,11 +19,11 @@ extended here because the stock planner falls short for this project:
 * **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
   termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
   no termination model, so it plans through collisions);
-* optional **bf16 fast path** for the network calls (for CPUs with AMX / AVX512-BF16): a bf16 weight
-  snapshot with fused matmuls (:mod:`.networks`: ``W_z z`` once per env in the first imagined step,
-  dynamics and reward in one matmul, the two Q members batched); scoring and refitting stay in fp32;
-  ``fused=True`` runs the same snapshot in fp32 (a check of the layout); ``recipes/bench_agent.py``
-  times them and checks how far each moves the actions;
+* the network calls run on a **weight snapshot** (:mod:`.networks`: plain functional calls, ``W_z z``
+  once per env in the first imagined step); in fp32 (the default) the same function as the modules up to
+  float rounding, in bf16 (``bf16=True``) the fast path for CPUs with AMX / AVX512-BF16; scoring and
+  refitting stay in fp32; ``fused=False`` calls the modules themselves (the reference);
+  ``recipes/bench_agent.py`` times all three and checks how far each moves the actions;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
   reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``;
 * ``choice``: which elite sequence is executed. ``"gumbel"`` is TD-MPC2's (one elite drawn with
@@ -47,7 +47,7 @@ from torchrl.modules import TdMpc2Planner
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.config import PLANNER_MODES, AgentConfig
-from .networks import ModuleNetworks, SnapshotNetworks
+from .networks import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
 
 __all__ = ["CHOICES", "PLAN_KEYS", "BatchedTdMpc2Planner"]
 
@@ -74,10 +74,11 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         expose_plan: write the ``("planner", ...)`` keys (turn off inside training
             collection to keep the buffer small).
         bf16: plan with a bf16 snapshot of the networks (:class:`~.networks.SnapshotNetworks`).
-        fused: plan with the fp32 snapshot instead of the modules (the same function up to float
-            rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``, but no faster in fp32 on the CPUs
-            measured: it is there to check the bf16 path's fused layout apart from its rounding).
-            With ``bf16`` the networks are always a snapshot.
+        fused: ``True``: plan with the fp32 weight snapshot (the same function as the modules up to float
+            rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``; on a 2-core Zen 3, 2 threads, 4-10 % faster
+            than the modules at batch 1 and 14-23 % at batch 16). ``False``: through the modules themselves,
+            the reference. ``None`` (default): the snapshot where every network is a ``make_mlp`` stack, else
+            the modules. With ``bf16`` the networks are always a snapshot.
         choice: ``"gumbel"`` (TD-MPC2: execute one elite drawn by its weight) or ``"mean"`` (the paper:
             execute the weighted mean of the elites).
     """
@@ -90,7 +91,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: str | None = None,
         expose_plan: bool = True,
         bf16: bool = False,
-        fused: bool = False,
+        fused: bool | None = None,
         choice: str = "gumbel",
     ) -> None:
         cfg = cfg or agent.cfg
@@ -122,8 +123,14 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         if expose_plan:
             self.out_keys = self.out_keys + list(PLAN_KEYS.values())
         #: the network calls of the inner loop: a weight snapshot (fp32 or bf16), or the modules themselves
+        self.nets: SnapshotNetworks | ModuleNetworks
         if bf16 or fused:
             self.nets = SnapshotNetworks(agent, torch.bfloat16 if bf16 else torch.float32)
+        elif fused is None:
+            try:
+                self.nets = SnapshotNetworks(agent)
+            except UnsupportedNetworksError:  # e.g. a hand-written world model: plan through its modules
+                self.nets = ModuleNetworks(agent)
         else:
             self.nets = ModuleNetworks(agent)
 

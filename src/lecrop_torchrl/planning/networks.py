@@ -1,16 +1,16 @@
-"""The TD-MPC2 network calls the planner makes: the modules themselves, and a fused snapshot of them.
+"""The TD-MPC2 network calls the planner makes: a snapshot of the weights (the default), or the modules themselves.
 
 Both classes offer ``encode``, ``step`` (dynamics + decoded reward), ``ended`` (termination
 head), ``policy`` (π sample or mean) and ``q_avg_two`` (TD-MPC2's planning value: the mean
 of two random Q members); :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` plans
 with either.
 
-:class:`ModuleNetworks` calls the agent's modules as they are (the reference, the planner's default).
-:class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights with fewer, larger
-matmuls, in bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
-:func:`~lecrop_torchrl.world_model.networks.native_bf16`) or fp32 (the same function as the modules up to
-float rounding: a check of the fused layout apart from bf16's rounding; measured no faster than the
-modules in fp32).
+:class:`ModuleNetworks` calls the agent's modules as they are (the reference, ``fused=False``).
+:class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights with plain functional
+calls, in fp32 (the planner's default: the same function as the modules up to float rounding; on a 2-core
+Zen 3, 2 threads, a batch-1 `paper` plan 90.9 → 85.6 ms and batch 16 1920 → 1475 ms against the modules,
+session 18) or bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
+:func:`~lecrop_torchrl.world_model.networks.native_bf16`).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
@@ -23,8 +23,9 @@ SimNorm on latent heads) with:
 * matmuls in the snapshot's dtype; LayerNorm, Mish, SimNorm and all decoding in fp32;
 * the first layer of a ``(z, a)`` network split as ``W_z z + W_a a + b``: in the first imagined
   step all samples of an env share ``z``, so ``W_z z`` is one row per env instead of one per sample;
-* dynamics and reward (same input) in one matmul per step;
-* the two sampled Q members' first layers in one matmul and their later layers in one ``baddbmm``.
+* outputs kept contiguous (dynamics and reward as two products: a fused one's column slices made every
+  LayerNorm copy its input);
+* the two sampled Q members evaluated on views of their stacked parameters (no gathered copy).
 
 ``recipes/bench_agent.py`` times both dtypes against the modules and states how far each moves
 the chosen actions.
@@ -43,9 +44,13 @@ from ..world_model.agent import TdMpc2Agent
 from ..world_model.math import SimNorm, two_hot_decode
 from ..world_model.networks import FastMish, warn_emulated_bf16
 
-__all__ = ["ModuleNetworks", "SnapshotNetworks"]
+__all__ = ["ModuleNetworks", "SnapshotNetworks", "UnsupportedNetworksError"]
 
 _MISH = FastMish()
+
+
+class UnsupportedNetworksError(TypeError):
+    """An agent network is not a :func:`~lecrop_torchrl.world_model.networks.make_mlp` stack: no snapshot of it."""
 
 
 class _Mlp:
@@ -53,12 +58,13 @@ class _Mlp:
 
     def __init__(self, net: nn.Sequential, dtype: torch.dtype) -> None:
         if not isinstance(net, nn.Sequential):
-            raise TypeError(f"snapshot networks: expected a make_mlp nn.Sequential, got {type(net).__name__}")
+            raise UnsupportedNetworksError(
+                f"snapshot networks: expected a make_mlp nn.Sequential, got {type(net).__name__}")
         layers = [m for m in net if not isinstance(m, nn.Dropout)]  # dropout: the identity when planning
         kinds = "".join({nn.Linear: "L", nn.LayerNorm: "N", FastMish: "M", SimNorm: "S"}.get(type(m), "?")
                         for m in layers)
         if not re.fullmatch(r"L(NML)*(NS)?", kinds):
-            raise TypeError(f"snapshot networks: unexpected layer layout {kinds!r} (make_mlp's is "
+            raise UnsupportedNetworksError(f"snapshot networks: unexpected layer layout {kinds!r} (make_mlp's is "
                             f"'L(NML)*(NS)?': Linear, LayerNorm, FastMish, SimNorm) in {net}")
         self.dtype = dtype
         self.linears = [(m.weight.detach().to(dtype), m.bias.detach().to(dtype))
@@ -82,7 +88,7 @@ class SnapshotNetworks:
     """Snapshot (fp32 or bf16 matmuls) of an agent's h, d, r, c, π and Q ensemble, evaluated as the planner needs.
 
     Call :meth:`refresh` before planning: it re-snapshots only when a parameter changed. In fp32 the
-    snapshot shares the parameters' storage except for the fused dynamics/reward first layer.
+    snapshot shares the parameters' storage except for the split first layers of dynamics and reward.
     """
 
     def __init__(self, agent: TdMpc2Agent, dtype: torch.dtype = torch.float32) -> None:
@@ -110,13 +116,16 @@ class SnapshotNetworks:
         self.enc = _Mlp(ag.encoder, self.dtype) if isinstance(ag.encoder, nn.Sequential) else None
         self.dyn = _Mlp(ag.world_model.dynamics.module, self.dtype)
         self.rew = _Mlp(ag.world_model.reward_head.module, self.dtype)
-        self.pi_net = _Mlp(ag.policy_prior.module.network, self.dtype)
+        self.pi_net = _Mlp(getattr(ag.policy_prior.module, "network", None), self.dtype)
         self.term = _Mlp(ag.termination.module, self.dtype) if ag.termination is not None else None
         prior = ag.policy_prior.module
         self.log_std_min, self.log_std_dif = float(prior.log_std_min), float(prior.log_std_dif)
-        # dynamics and reward share their input: one fused first layer
+        # the first imagined step, where all samples of an env share z: dynamics' and reward's latent
+        # columns in one matrix (W_z z once per env), their action columns transposed for a baddbmm each
         (wd, bd), (wr, br) = self.dyn.linears[0], self.rew.linears[0]
-        self.dyn_rew_w, self.dyn_rew_b, self.split = torch.cat([wd, wr]), torch.cat([bd, br]), wd.shape[0]
+        L = self.latent_dim
+        self.w_z, self.dyn_rew_b, self.split = torch.cat([wd[:, :L], wr[:, :L]]), torch.cat([bd, br]), wd.shape[0]
+        self.w_a_t = [w[:, L:].t().contiguous() for w in (wd, wr)]  # [A, D], [A, R]
         self.q = self._snapshot_q()
         self._versions = versions
 
@@ -142,12 +151,17 @@ class SnapshotNetworks:
 
         ``z`` may broadcast against ``a`` (one latent for all samples of an env).
         """
-        L = self.latent_dim
         zb, ab = z.to(self.dtype), a.to(self.dtype)
-        h = torch.addmm(self.dyn_rew_b, zb.reshape(-1, L), self.dyn_rew_w[:, :L].t()).view(*zb.shape[:-1], -1)
-        h = h + F.linear(ab, self.dyn_rew_w[:, L:])
-        z_next = self.dyn.rest(h[..., : self.split])
-        reward = two_hot_decode(self.rew.rest(h[..., self.split :]), self.vmin, self.vmax, self.num_bins)
+        if zb.shape[:-1] == ab.shape[:-1]:  # one latent per sample: both first layers on [z, a], as the modules do
+            x = torch.cat([zb, ab], dim=-1)
+            hd, hr = (F.linear(x, *net.linears[0]) for net in (self.dyn, self.rew))
+        else:  # z [E, 1, L] shared by an env's samples: W_z z (both nets) once per env, + W_a a in a baddbmm each
+            hz = torch.addmm(self.dyn_rew_b, zb.reshape(-1, zb.shape[-1]), self.w_z.t()).view(len(zb), 1, -1)
+            ab3 = ab.reshape(len(zb), -1, ab.shape[-1])
+            hd, hr = (torch.baddbmm(h, ab3, w.expand(len(zb), *w.shape)).view(*ab.shape[:-1], -1)
+                      for h, w in zip((hz[..., : self.split], hz[..., self.split :]), self.w_a_t, strict=True))
+        z_next = self.dyn.rest(hd)
+        reward = two_hot_decode(self.rew.rest(hr), self.vmin, self.vmax, self.num_bins)
         return z_next, reward.squeeze(-1)
 
     def ended(self, z: torch.Tensor) -> torch.Tensor:
@@ -164,21 +178,18 @@ class SnapshotNetworks:
 
     def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Mean of two random Q members' decoded values, fp32 [...]."""
-        idx = torch.randperm(len(self.q[0][1]))[:2]
-        shape = z.shape[:-1]
-        x = torch.cat([z, a], dim=-1).to(self.dtype).reshape(-1, z.shape[-1] + a.shape[-1])
-        h = None
-        for kind, w, b in self.q:
-            w, b = w[idx], b[idx]
-            if kind == "norm":
-                # per-member LayerNorm affine on the [2, R, width] block (eps: nn.LayerNorm's default, as make_mlp)
-                h = _MISH(F.layer_norm(h.float(), h.shape[-1:]) * w[:, None] + b[:, None]).to(self.dtype)
-            elif h is None:  # first linear, shared input: one matmul for both members
-                h = F.linear(x, w.reshape(-1, w.shape[-1]), b.reshape(-1)).view(len(x), 2, -1).transpose(0, 1)
-            else:
-                h = torch.baddbmm(b[:, None], h, w.transpose(1, 2))
-        values = two_hot_decode(h.float(), self.vmin, self.vmax, self.num_bins)  # [2, R, 1]
-        return values.mean(0).view(shape)
+        members = torch.randperm(len(self.q[0][1]))[:2].tolist()
+        x = torch.cat([z, a], dim=-1).to(self.dtype)
+        values = []
+        for m in members:  # each member on views of its own parameters: no gathered copy of the weights
+            h = x
+            for kind, w, b in self.q:
+                if kind == "norm":  # eps: nn.LayerNorm's default, as make_mlp
+                    h = _MISH(F.layer_norm(h.float(), h.shape[-1:], w[m], b[m])).to(self.dtype)
+                else:
+                    h = F.linear(h, w[m], b[m])
+            values.append(two_hot_decode(h.float(), self.vmin, self.vmax, self.num_bins))
+        return ((values[0] + values[1]) / 2).squeeze(-1)
 
 
 def _ended(head, z: torch.Tensor) -> torch.Tensor:

@@ -18,8 +18,9 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
   reachable on this CPU at all;
 * ``equivalence``: the bf16 planner's actions against fp32's on the same states and seeds, beside
   fp32's own seed-to-seed spread (the stated tolerance: bf16 must not move actions more than re-seeding
-  fp32 does), and the fp32 snapshot (the default) against the modules (within 1e-3: the
-  fused layout is right, what bf16 moves is rounding), on a trained checkpoint when ``checkpoint=`` is
+  fp32 does), and the fp32 snapshot (the default) against the modules (imagined returns of the same
+  candidates within 1e-5 relative, and at most 1 % of the plans' actions off by more than 1e-3, where rounding
+  flipped a discrete choice: the fused layout is right, what bf16 moves is rounding), on a trained checkpoint when ``checkpoint=`` is
   given.
 """
 
@@ -114,9 +115,20 @@ def matmul_flops(fn) -> float:
 
 
 def gemm_gflops(reps: int) -> float:
-    """This machine's fp32 matrix-product rate (GFLOP/s) on a 1024³ product with the current thread count."""
+    """This machine's fp32 matrix-product rate (GFLOP/s): the fastest of ``3 · reps`` 1024³ products, current threads.
+
+    The fastest, not the median: the floor it gives must stay a lower bound while the VM's speed swings (with
+    the median of 10, session 18 measured 87 GFLOP/s and then planned faster than that "floor").
+    """
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
-    return 2 * 1024**3 / median_ms(lambda: a @ b, reps) / 1e6
+    for _ in range(2):
+        a @ b
+    best = float("inf")
+    for _ in range(3 * reps):
+        t = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - t)
+    return 2 * 1024**3 / best / 1e9
 
 
 #: the issue's goals (ms) for the figures that have one
@@ -228,7 +240,7 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
     d_bf16, d_seed, d_cross, m_bf16, m_seed, d_snap = [], [], [], [], [], []
     for s in range(opts["equiv_seeds"]):
         a32, m32 = act(fp32, s)
-        d_snap.append((act(snap, s)[0] - a32).abs().max().item())
+        d_snap.append((act(snap, s)[0] - a32).abs().amax(-1))
         a16, m16 = act(bf16, s)
         a32b, m32b = act(fp32, s + 1000)
         d_bf16.append((a16 - a32).abs().mean().item())
@@ -246,12 +258,32 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         "action_mean_abs_diff_bf16_vs_fp32_reseeded": statistics.mean(d_cross),
         "plan_mean_abs_diff_bf16_vs_fp32": statistics.mean(m_bf16),
         "plan_mean_abs_diff_fp32_reseeded": statistics.mean(m_seed),
-        "action_max_abs_diff_fp32_snapshot_vs_modules": max(d_snap),
+        "action_max_abs_diff_fp32_snapshot_vs_modules": torch.cat(d_snap).max().item(),
+        # plans whose action moved by more than 1e-3: where float rounding flipped a discrete choice (an elite at
+        # the top-K boundary, the Gumbel draw), after which the two runs refit different elites
+        "plans_off_fp32_snapshot_vs_modules": int((torch.cat(d_snap) > 1e-3).sum()),
+        "plans": len(obs) * opts["equiv_seeds"],
+        "imagined_return_max_rel_diff_fp32_snapshot_vs_modules": _imagined_return_gap(fp32, snap, obs),
     }
-    res["tolerance_rule"] = "bf16 action change <= fp32 re-seed action change; fp32 snapshot within 1e-3 (same seed)"
+    res["tolerance_rule"] = ("bf16 action change <= fp32 re-seed action change; fp32 snapshot: imagined returns of the "
+                             "same candidates within 1e-5 (relative) and at most 1 % of plans' actions off by > 1e-3")
     res["passed"] = res["action_mean_abs_diff_bf16_vs_fp32"] <= res["action_mean_abs_diff_fp32_reseeded"]
-    res["snapshot_passed"] = res["action_max_abs_diff_fp32_snapshot_vs_modules"] <= 1e-3
+    res["snapshot_passed"] = (res["imagined_return_max_rel_diff_fp32_snapshot_vs_modules"] <= 1e-5
+                              and res["plans_off_fp32_snapshot_vs_modules"] <= 0.01 * res["plans"])
     return res
+
+
+def _imagined_return_gap(reference: BatchedTdMpc2Planner, other: BatchedTdMpc2Planner, obs: torch.Tensor) -> float:
+    """Max relative difference of the two planners' imagined returns for the same 64 random candidates per state."""
+    with torch.no_grad(), reference._inference_components():
+        z = reference.nets.encode(obs)
+        actions = torch.rand(len(obs), 64, reference.horizon, reference.action_dim) * 2 - 1
+        values = []
+        for planner in (reference, other):
+            planner.nets.refresh()
+            torch.manual_seed(0)  # the same π sample and Q pair at the horizon
+            values.append(planner._imagined_return(z[:, None], actions))
+    return ((values[1] - values[0]).abs().max() / values[0].abs().max()).item()
 
 
 def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -270,7 +302,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     p16 = BatchedTdMpc2Planner(ours, expose_plan=True, bf16=True)
     stock = stock_planner(cfg, wm, pi, q, A)
     figures: dict[str, Any] = {"plan": {}, "update": {}}
-    rate = gemm_gflops(reps)
+    rate = gemm_gflops(reps)  # and again after the figures: the higher of the two (see gemm_gflops)
     for batch in (1, 16):
         td = TensorDict({"observation": torch.rand(batch, D), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}, [batch])
         row = {
@@ -296,12 +328,17 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
     row["speedup_bf16_vs_stock"] = row["stock"] / row["ours_bf16"]
     _add_floor(row, matmul_flops(lambda: learner.update(batch)), rate, GOALS["update"])
     figures["update"][f"b{B}_h{cfg.horizon}"] = row
+    if (late := gemm_gflops(reps)) > rate:
+        rate = late
+        for group in figures.values():
+            for r in group.values():
+                _add_floor(r, r["gflop"] * 1e9, rate, r.get("goal_ms"))
     figures["equivalence"] = equivalence(opts)
     figures["machine"] = {
         "cpu": _cpu_name(),
         "native_bf16": native_bf16(),  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
         "keep_freed_memory": kept,
-        "gemm_gflops": rate,  # fp32, 1024³ product, torch_threads threads
+        "gemm_gflops": rate,  # fp32, the fastest 1024³ product (start or end of the run), torch_threads threads
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,
         "python": platform.python_version(),
@@ -344,8 +381,10 @@ def format_table(fig: dict[str, Any]) -> str:
     lines.append(f"floor = matrix-product GFLOP of one fp32 call at this machine's measured fp32 product rate "
                  f"({fig['machine']['gemm_gflops']:.0f} GFLOP/s): no fp32 implementation beats it here")
     e = fig["equivalence"]
-    lines.append(f"fp32 snapshot vs modules actions (same seeds): max |Δa| {e['action_max_abs_diff_fp32_snapshot_vs_modules']:.2e}"
-                 f" -> {'PASS' if e['snapshot_passed'] else 'FAIL'} (tolerance 1e-3)")
+    lines.append(f"fp32 snapshot vs modules (same seeds): imagined returns max rel. diff "
+                 f"{e['imagined_return_max_rel_diff_fp32_snapshot_vs_modules']:.1e}, actions max |Δa| "
+                 f"{e['action_max_abs_diff_fp32_snapshot_vs_modules']:.2e}, {e['plans_off_fp32_snapshot_vs_modules']} of "
+                 f"{e['plans']} plans off by > 1e-3 -> {'PASS' if e['snapshot_passed'] else 'FAIL'} ({e['tolerance_rule']})")
     lines.append(f"bf16 vs fp32 actions: mean |Δa| {e['action_mean_abs_diff_bf16_vs_fp32']:.4f} vs fp32 re-seed "
                  f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']}); "
                  f"bf16 vs the re-seeded fp32: {e['action_mean_abs_diff_bf16_vs_fp32_reseeded']:.4f}")

@@ -248,6 +248,7 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         d_cross.append((a16 - a32b).abs().mean().item())
         m_bf16.append((m16 - m32).abs().mean().item())
         m_seed.append((m32b - m32).abs().mean().item())
+    d_snap = torch.cat(d_snap)  # per plan: max |Δa| over the action dims
     res = {
         "source": source,
         "states": len(obs),
@@ -258,10 +259,10 @@ def equivalence(opts: dict[str, Any]) -> dict[str, Any]:
         "action_mean_abs_diff_bf16_vs_fp32_reseeded": statistics.mean(d_cross),
         "plan_mean_abs_diff_bf16_vs_fp32": statistics.mean(m_bf16),
         "plan_mean_abs_diff_fp32_reseeded": statistics.mean(m_seed),
-        "action_max_abs_diff_fp32_snapshot_vs_modules": torch.cat(d_snap).max().item(),
+        "action_max_abs_diff_fp32_snapshot_vs_modules": d_snap.max().item(),
         # plans whose action moved by more than 1e-3: where float rounding flipped a discrete choice (an elite at
         # the top-K boundary, the Gumbel draw), after which the two runs refit different elites
-        "plans_off_fp32_snapshot_vs_modules": int((torch.cat(d_snap) > 1e-3).sum()),
+        "plans_off_fp32_snapshot_vs_modules": int((d_snap > 1e-3).sum()),
         "plans": len(obs) * opts["equiv_seeds"],
         "imagined_return_max_rel_diff_fp32_snapshot_vs_modules": _imagined_return_gap(fp32, snap, obs),
     }

@@ -16,12 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import hydra  # noqa: E402
-import torch  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
 
 SECTIONS = ("env", "agent", "backbone", "eval")
 
@@ -48,7 +47,7 @@ def main(cfg: DictConfig) -> None:
         print(table(results[name]))
     results["machine"] = _machine()
     if cfg.out:
-        from lecrop_torchrl.evaluation.field_protocol import write_json_atomic
+        from lecrop_torchrl.io import write_json_atomic
 
         write_json_atomic(results, cfg.out)
         print(f"wrote {cfg.out}")

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import torch
 
-from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+from lecrop_torchrl.paths import BACKBONE_DIR
 from lecrop_torchrl.perception.analytic import heatmap_argmax
 from lecrop_torchrl.perception.backbone import RowFollowNet, load_backbone
 

@@ -23,8 +23,8 @@ from pathlib import Path
 
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
-import torch  # noqa: E402
-from bench_agent import median_ms  # noqa: E402
+import torch
+from bench_agent import median_ms
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,7 +66,7 @@ def run(options: dict) -> dict:
     from tensordict import TensorDict
 
     from lecrop_torchrl.envs import load_scenario, make_env
-    from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+    from lecrop_torchrl.paths import BACKBONE_DIR
     from lecrop_torchrl.perception.backbone import BackboneHeatmap
     from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
     from lecrop_torchrl.world_model.ensemble import _members_forward

@@ -10,33 +10,30 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import hydra  # noqa: E402
-import matplotlib  # noqa: E402
+import hydra
+import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import yaml  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
-from tqdm import tqdm  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+import yaml
+from omegaconf import DictConfig
+from tqdm import tqdm
 
-from lecrop_torchrl.perception.analytic import CALIBRATED, SurrogateParams  # noqa: E402
-from lecrop_torchrl.perception.backbone import load_backbone  # noqa: E402
-from lecrop_torchrl.perception.calibration import (  # noqa: E402
+from lecrop_torchrl.perception.analytic import CALIBRATED, SurrogateParams
+from lecrop_torchrl.perception.backbone import load_backbone
+from lecrop_torchrl.perception.calibration import (
     SEARCH,
     calibrate,
     comparison_rows,
     condition_stats,
     surrogate_heatmaps,
 )
-from lecrop_torchrl.perception.dataset import STAGE_SCENARIOS, load_split  # noqa: E402
-from lecrop_torchrl.perception.training import predict  # noqa: E402
+from lecrop_torchrl.perception.dataset import STAGE_SCENARIOS, load_split
+from lecrop_torchrl.perception.training import predict
 
 
 def _plot(rows: list[dict], path: Path):

@@ -20,18 +20,15 @@
 
 from __future__ import annotations
 
-import os
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from torchrl.envs.utils import step_mdp
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import hydra  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
-from torchrl.envs.utils import step_mdp  # noqa: E402
-
-from lecrop_torchrl.envs import make_env  # noqa: E402
-from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy  # noqa: E402
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.paths import AGENT_CHECKPOINT
+from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
 
 
 def value_rollout(policy: LeCropFollowPolicy, env, max_steps: int, discount: float) -> list[dict[str, float]]:
@@ -114,7 +111,7 @@ def probe(policy: LeCropFollowPolicy, cfg: DictConfig) -> tuple[float, float, in
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(int(cfg.seed))
-    policy = LeCropFollowPolicy(cfg.checkpoint or DEFAULT_CHECKPOINT, choice=cfg.choice)
+    policy = LeCropFollowPolicy(cfg.checkpoint or AGENT_CHECKPOINT, choice=cfg.choice)
     discount = float(policy.agent.cfg.discount)
     driven = []
     for k in range(int(cfg.episodes)):

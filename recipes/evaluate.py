@@ -16,19 +16,16 @@ baselines'; ``report.md`` names the commits that ran the runs.
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import hydra
+from omegaconf import DictConfig, OmegaConf
+from provenance import git_commit
 
-import hydra  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from provenance import git_commit  # noqa: E402
-
-from lecrop_torchrl.envs import load_scenario  # noqa: E402
-from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, cached_commits, jobs_for, run_jobs  # noqa: E402
-from lecrop_torchrl.evaluation.report import write_outputs  # noqa: E402
+from lecrop_torchrl.envs import load_scenario
+from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, cached_commits, jobs_for, run_jobs
+from lecrop_torchrl.evaluation.report import write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}

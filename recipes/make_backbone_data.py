@@ -5,14 +5,11 @@
 
 from __future__ import annotations
 
-import os
+import hydra
+from omegaconf import DictConfig, OmegaConf
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import hydra  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from lecrop_torchrl.perception.dataset import DataConfig, render_dataset  # noqa: E402
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.perception.dataset import DataConfig, render_dataset
 
 
 @hydra.main(config_path="config", config_name="make_backbone_data", version_base="1.3")
@@ -20,7 +17,7 @@ def main(cfg: DictConfig) -> None:
     raw = OmegaConf.to_container(cfg, resolve=True)
     raw.pop("hydra", None)
     raw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()}
-    print(f"wrote {render_dataset(DataConfig(**raw))}")
+    print(f"wrote {render_dataset(DataConfig(**raw), make_env)}")
 
 
 if __name__ == "__main__":

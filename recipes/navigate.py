@@ -14,20 +14,19 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import hydra
+from omegaconf import DictConfig, OmegaConf
 
-from pathlib import Path  # noqa: E402
-
-import hydra  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
-from lecrop_torchrl.evaluation.experiments import Job, run_jobs  # noqa: E402
-from lecrop_torchrl.evaluation.field_protocol import RunResult, summarize, write_json_atomic  # noqa: E402
-from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
-from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, DEFAULT_CHOICE  # noqa: E402
-from lecrop_torchrl.viz.rerun_log import merge_runs  # noqa: E402
+from lecrop_torchrl.envs import load_scenario, make_env
+from lecrop_torchrl.evaluation.experiments import Job, run_jobs
+from lecrop_torchrl.evaluation.field_protocol import RunResult, summarize
+from lecrop_torchrl.evaluation.methods import METHODS
+from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.paths import AGENT_CHECKPOINT
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
+from lecrop_torchrl.viz.rerun_log import merge_runs
 
 
 def navigate(cfg: DictConfig) -> dict:
@@ -65,7 +64,7 @@ def navigate(cfg: DictConfig) -> dict:
                         perception=perception, seed=cfg.seed, wall_time_s=round(time.time() - t0, 1),
                         workers=workers, method_options=OmegaConf.to_container(cfg.method_options))
     if cfg.method.startswith("lecropfollow"):
-        summary["checkpoint"] = str(agent or DEFAULT_CHECKPOINT)
+        summary["checkpoint"] = str(agent or AGENT_CHECKPOINT)
         summary["choice"] = dict(options).get("choice", DEFAULT_CHOICE)  # the elite rule the runs executed
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
     if cfg.plot:

@@ -11,23 +11,19 @@ Prints one line per position and writes ``<out>.csv``.
 
 from __future__ import annotations
 
-import os
+import math
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
 
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import hydra  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
-from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
-from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy  # noqa: E402
-from lecrop_torchrl.perception.keypoints import CHANNELS, pose_from_keypoints  # noqa: E402
-from lecrop_torchrl.perception.metrics import keypoint_errors  # noqa: E402
+from lecrop_torchrl.envs import load_scenario, make_env
+from lecrop_torchrl.evaluation.report import write_csv
+from lecrop_torchrl.geometry.keypoints import CHANNELS, pose_from_keypoints
+from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy
+from lecrop_torchrl.perception.metrics import keypoint_errors
 
 
 def probe(cfg: DictConfig) -> list[dict]:

@@ -21,27 +21,24 @@ against the distance from the kick, every run, one panel per method and scenario
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+import json
+import math
 import os
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
 
-import dataclasses  # noqa: E402
-import itertools  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import hydra  # noqa: E402
-import numpy as np  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from tqdm import tqdm  # noqa: E402
-
-from lecrop_torchrl.envs.crop_row import COLLISION_KINDS  # noqa: E402
-from lecrop_torchrl.evaluation.experiments import map_processes, policy_for  # noqa: E402
-from lecrop_torchrl.evaluation.methods import METHODS  # noqa: E402
-from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
-from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy  # noqa: E402
-from lecrop_torchrl.perception.keypoints import pose_from_keypoints  # noqa: E402
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
+from lecrop_torchrl.evaluation.experiments import map_processes, policy_for
+from lecrop_torchrl.evaluation.methods import METHODS
+from lecrop_torchrl.evaluation.report import write_csv
+from lecrop_torchrl.geometry.keypoints import pose_from_keypoints
+from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy
 
 
 @dataclasses.dataclass(frozen=True)

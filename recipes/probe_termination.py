@@ -12,21 +12,17 @@ collisions where the agent's does not means the latent carries them and the agen
 
 from __future__ import annotations
 
-import os
+import hydra
+import numpy as np
+import torch
+import torch.nn.functional as F
+from omegaconf import DictConfig
+from torchrl.envs.utils import step_mdp
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import hydra  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import torch.nn.functional as F  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
-from torchrl.envs.utils import step_mdp  # noqa: E402
-
-from lecrop_torchrl.envs import make_env  # noqa: E402
-from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT  # noqa: E402
-from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint  # noqa: E402
-from lecrop_torchrl.world_model.networks import make_mlp  # noqa: E402
+from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.paths import AGENT_CHECKPOINT
+from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
+from lecrop_torchrl.world_model.networks import make_mlp
 
 
 def collect(env, n: int, max_heading_deg: float, rng: np.random.Generator):
@@ -65,7 +61,7 @@ def scores(logits: torch.Tensor, ended: torch.Tensor) -> dict[str, float]:
 def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(int(cfg.seed))
-    agent = agent_from_checkpoint(cfg.checkpoint or DEFAULT_CHECKPOINT).eval()
+    agent = agent_from_checkpoint(cfg.checkpoint or AGENT_CHECKPOINT).eval()
     if agent.termination is None:
         raise SystemExit("probe_termination: this agent has no termination head (agent.episodic=false)")
     env = make_env(cfg.scenario, perception="analytic", seed=int(cfg.seed), max_steps=None)

@@ -23,10 +23,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from provenance import git_commit  # noqa: E402
+from provenance import git_commit
 
-from lecrop_torchrl.evaluation.field_protocol import write_json_atomic  # noqa: E402
-from lecrop_torchrl.world_model import agent_from_checkpoint, read_checkpoint, save_checkpoint  # noqa: E402
+from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.world_model import agent_from_checkpoint, read_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 NAV_FIELDS = ("method", "scenario", "perception", "num_runs", "success_rate", "mean_collisions", "std_collisions",

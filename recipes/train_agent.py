@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -33,10 +32,9 @@ from typing import Any
 
 import torch
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (crop_row with perception=backbone)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from agent_utils import (  # noqa: E402
+from agent_utils import (
     DriftingSeedEnv,
     EpisodeWriter,
     env_factory,
@@ -45,13 +43,13 @@ from agent_utils import (  # noqa: E402
     make_buffer,
     make_eval_env,
 )
-from torchrl.collectors import Collector  # noqa: E402
-from torchrl.data import TensorDictReplayBuffer  # noqa: E402
-from torchrl.envs import EnvBase, TransformedEnv  # noqa: E402
+from torchrl.collectors import Collector
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.envs import EnvBase, TransformedEnv
 
-from lecrop_torchrl.allocator import keep_freed_memory  # noqa: E402
-from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
-from lecrop_torchrl.world_model import (  # noqa: E402
+from lecrop_torchrl.allocator import keep_freed_memory
+from lecrop_torchrl.planning import BatchedTdMpc2Planner
+from lecrop_torchrl.world_model import (
     AgentConfig,
     CheckpointError,
     NonFiniteLossError,
@@ -61,7 +59,7 @@ from lecrop_torchrl.world_model import (  # noqa: E402
     read_checkpoint,
     save_checkpoint,
 )
-from lecrop_torchrl.world_model.checkpoint import set_rng_state  # noqa: E402
+from lecrop_torchrl.world_model.checkpoint import set_rng_state
 
 #: ``step``: env.step calls (TD-MPC2's and TorchRL's count; dm_control's action repeat happens inside one);
 #: ``sim_step``: simulator control steps = step x action repeat

@@ -11,18 +11,16 @@ import os
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+from provenance import git_commit
 
-import hydra  # noqa: E402
-import torch  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from provenance import git_commit  # noqa: E402
-
-from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone  # noqa: E402
-from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split  # noqa: E402
-from lecrop_torchrl.perception.metrics import evaluate  # noqa: E402
-from lecrop_torchrl.perception.training import predict, train  # noqa: E402
-from lecrop_torchrl.world_model.networks import native_bf16  # noqa: E402
+from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone
+from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split
+from lecrop_torchrl.perception.metrics import evaluate
+from lecrop_torchrl.perception.training import predict, train
+from lecrop_torchrl.world_model.networks import native_bf16
 
 
 def use_bf16(setting) -> bool:

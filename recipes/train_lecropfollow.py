@@ -13,18 +13,16 @@ on analytic heatmaps (eval return 198 +- 8) but not after 3-5 k steps trained on
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from ship_agent import ship  # noqa: E402
-from train_agent import run  # noqa: E402
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf
+from ship_agent import ship
+from train_agent import run
 
 CONFIG = Path(__file__).resolve().parent / "config"
 

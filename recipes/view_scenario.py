@@ -8,21 +8,17 @@ in the paper's Fig. 3: the analytic surrogate's, or the trained backbone's with 
 
 from __future__ import annotations
 
-import os
+import math
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import cv2
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import cv2  # noqa: E402
-import hydra  # noqa: E402
-import numpy as np  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
-from lecrop_torchrl.viz.overlay import heatmap_rgb, overlay  # noqa: E402
-from lecrop_torchrl.viz.topdown import plot_topdown  # noqa: E402
+from lecrop_torchrl.envs import load_scenario, make_env
+from lecrop_torchrl.viz.overlay import heatmap_rgb, overlay
+from lecrop_torchrl.viz.topdown import plot_topdown
 
 
 def view(cfg: DictConfig) -> tuple[Path, Path]:

@@ -1,13 +1,9 @@
+import collections
 import os
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-
-import collections  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import pytest  # noqa: E402
-import torch  # noqa: E402
+import pytest
+import torch
 
 torch.set_num_threads(int(os.environ.get("LECROP_TEST_THREADS", max(1, min(2, os.cpu_count() or 1)))))
 ROOT = Path(__file__).resolve().parents[1]

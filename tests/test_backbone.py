@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from lecrop_torchrl.geometry.keypoints import keypoints_from_pose
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, heatmap_argmax
 from lecrop_torchrl.perception.backbone import CheckpointError, RowFollowNet, load_backbone, save_backbone
-from lecrop_torchrl.perception.keypoints import keypoints_from_pose
 from lecrop_torchrl.perception.training import augment, spatial_cross_entropy, target_heatmaps
 
 
@@ -77,12 +77,13 @@ def test_backbone_data_is_deterministic_per_seed(tmp_path):
     """make_backbone_data: the same seed renders the same frames and labels, another seed other ones."""
     from conftest import TASKS
 
+    from lecrop_torchrl.envs import make_env
     from lecrop_torchrl.perception.dataset import DataConfig, load_split, render_dataset
 
     def render(name, seed):
         cfg = DataConfig(out=str(tmp_path / name), seed=seed, frames={"flowering": 6, "cylinders": 3},
                          frames_per_field=3, tasks_dir=str(TASKS))
-        render_dataset(cfg)
+        render_dataset(cfg, make_env)
         return {split: load_split(cfg.out, split) for split in ("train", "heldout")}
 
     a, b, c = render("a", 0), render("b", 0), render("c", 1)

@@ -8,7 +8,7 @@ import pytest
 from conftest import ROOT, TASKS
 
 from lecrop_torchrl.envs import make_env
-from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+from lecrop_torchrl.paths import BACKBONE_DIR
 from lecrop_torchrl.perception.analytic import spatial_entropy
 from lecrop_torchrl.perception.backbone import load_backbone
 from lecrop_torchrl.perception.dataset import DataConfig, _render_field, condition_of
@@ -37,7 +37,7 @@ def test_shipped_weights_on_fresh_frames(stage):
     cfg = DataConfig(tasks_dir=str(TASKS))
     full_rows = {"random_gaps": {"per_100m": 0.0, "length": [1.0, 2.0]}, "missing_plant_prob": 0.05,
                  "occluders": {"density": 0.0, "size": 0.15}}
-    data = _render_field(cfg, stage, np.random.default_rng(12345), 24, _Quiet(), overrides=full_rows)
+    data = _render_field(cfg, make_env, stage, np.random.default_rng(12345), 24, _Quiet(), overrides=full_rows)
     model = load_backbone(BACKBONE_DIR)
     err = keypoint_errors(predict(model, data["images"]), data["keypoints"])
     full = condition_of(data["visibility"], data["occlusion"]) == 0

@@ -22,8 +22,8 @@ from lecrop_torchrl.baselines.crow import (
 )
 from lecrop_torchrl.baselines.unicycle import MPPITracker, TrackingMPC, rollout
 from lecrop_torchrl.envs.lidar import LidarSpec
+from lecrop_torchrl.geometry.keypoints import keypoints_from_pose
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, IMAGE_TO_HEATMAP
-from lecrop_torchrl.perception.keypoints import keypoints_from_pose
 
 torch.set_num_threads(1)
 SPACING = 0.75
@@ -54,7 +54,8 @@ def test_keypoint_reference_recovers_pose(offset, heading_deg):
 
 def test_keypoint_reference_follows_a_displaced_left_mode():
     """A left channel whose mode moved outward (toward the row beyond, as in a gap) biases the averaged estimate."""
-    from lecrop_torchrl.perception.keypoints import CameraModel, row_keypoints
+    from lecrop_torchrl.geometry.camera import CameraModel
+    from lecrop_torchrl.geometry.keypoints import row_keypoints
 
     cam = CameraModel()
     kp = row_keypoints(cam.position(0.0, 0.0), cam.rotation(0.0), np.array([SPACING / 2, -SPACING / 2, 0.5]), cam)

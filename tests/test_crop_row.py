@@ -8,7 +8,8 @@ from torchrl.envs import ParallelEnv, SerialEnv
 from torchrl.envs.utils import check_env_specs
 
 from lecrop_torchrl.envs import make_env
-from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, paper_reward, unscale_action
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, paper_reward
+from lecrop_torchrl.robot import unscale_action
 
 STRAIGHT = torch.tensor(unscale_action(np.array([0.9, 0.0])), dtype=torch.float32)
 
@@ -179,8 +180,8 @@ def test_terrain_is_physical_robot_and_plants_stand_on_it():
     """The height field holds the scenario's height map: the robot settles on it and tilts while driving
     over it; stalks stand on the local ground."""
     from lecrop_torchrl.envs.crop_row import make_environment
-    from lecrop_torchrl.envs.crop_row_mjcf import ROBOT, terrain_tiles
-    from lecrop_torchrl.envs.field import terrain_heights
+    from lecrop_torchrl.envs.terrain import terrain_heights, terrain_tiles
+    from lecrop_torchrl.robot import ROBOT
 
     env = make_environment(TASKS / "field_flowering.yaml", seed=0)
     env.reset()
@@ -229,7 +230,7 @@ def _heading_change(env, action, steps):
     """Yaw turned (rad) and the filtered command's integral over ``steps`` control steps of ``action``."""
     import math
 
-    from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP
+    from lecrop_torchrl.robot import CONTROL_TIMESTEP
 
     env.reset()
     yaw0, commanded = env.physics.robot_pose()[2], 0.0
@@ -256,7 +257,8 @@ def test_start_from_rest_turns_as_commanded(name):
 def test_wheels_follow_unicycle_commands(command):
     """On flat ground the body's speed and yaw rate settle within 10 % (0.05 rad/s) of a held command
     (measured after 1.5 s: (0.49, 0.89), (0.89, 0.50), (0.89, 0.00))."""
-    from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, make_environment
+    from lecrop_torchrl.envs.crop_row import make_environment
+    from lecrop_torchrl.robot import CONTROL_TIMESTEP
 
     env = make_environment(TASKS / "train_cylinders.yaml", seed=0)
     env.task.grace_steps = 10**6  # circles cross the rows: no collisions, no lane exits ...
@@ -313,9 +315,10 @@ def test_robot_and_world_physics_come_from_their_specs():
     import mujoco
 
     from lecrop_torchrl.envs.crop_row import dynamics_digest
-    from lecrop_torchrl.envs.crop_row_mjcf import ROBOT, WORLD_PHYSICS, build_mjcf
-    from lecrop_torchrl.envs.field import terrain_heights
+    from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, build_mjcf
     from lecrop_torchrl.envs.scenario import load_scenario
+    from lecrop_torchrl.envs.terrain import terrain_heights
+    from lecrop_torchrl.robot import ROBOT
 
     robot = dataclasses.replace(ROBOT, wheel_damping=0.03, wheel_speed_limit=18.0, tyre_friction=(0.8, 0.01, 0.002),
                                 caster_mass=0.3, caster_drop=0.015)

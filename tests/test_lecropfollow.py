@@ -9,13 +9,14 @@ import torch
 from conftest import ROOT, TASKS, rrd_entities
 
 from lecrop_torchrl.envs import make_env
-from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, unscale_action
 from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
-from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT, LeCropFollowPolicy
+from lecrop_torchrl.paths import AGENT_CHECKPOINT
+from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
+from lecrop_torchrl.robot import CONTROL_TIMESTEP, unscale_action
 from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths, merge_runs
 from lecrop_torchrl.world_model import CheckpointError
 
-SHIPPED_MANIFEST = DEFAULT_CHECKPOINT.parent / "manifest.json"
+SHIPPED_MANIFEST = AGENT_CHECKPOINT.parent / "manifest.json"
 
 
 def test_imagined_paths_known_answer():
@@ -46,7 +47,7 @@ def test_missing_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
 
 def test_shipped_agent_has_a_manifest():
     manifest = json.loads(SHIPPED_MANIFEST.read_text())
-    assert DEFAULT_CHECKPOINT.stat().st_size < 25 * 2**20
+    assert AGENT_CHECKPOINT.stat().st_size < 25 * 2**20
     assert manifest["env"]["perception"] == "backbone" and "train_cylinders" in manifest["env"]["scenario"]
     assert manifest["env_steps"] > 0 and manifest["wall_clock_s"] > 0
     assert {"commit", "config", "eval"} <= set(manifest)

@@ -7,8 +7,9 @@ import pytest
 from conftest import TASKS
 
 from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.geometry.camera import CameraModel
+from lecrop_torchrl.geometry.keypoints import keypoints_from_pose, pose_from_keypoints
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, heatmap_argmax, render_heatmap, spatial_entropy
-from lecrop_torchrl.perception.keypoints import CameraModel, keypoints_from_pose, pose_from_keypoints
 
 CAM = CameraModel()
 

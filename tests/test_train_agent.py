@@ -27,10 +27,10 @@ def _load_recipe():
 
 
 train_agent = _load_recipe()
-from agent_utils import DriftingSeedEnv, evaluate  # noqa: E402  (recipes/ is on sys.path now)
+from agent_utils import DriftingSeedEnv, evaluate  # (recipes/ is on sys.path now)
 
-from lecrop_torchrl.planning import BatchedTdMpc2Planner  # noqa: E402
-from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint  # noqa: E402
+from lecrop_torchrl.planning import BatchedTdMpc2Planner
+from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint
 
 
 class Toy1D(EnvBase):

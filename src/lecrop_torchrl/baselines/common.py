@@ -44,7 +44,7 @@ def load_config(name: str, config: str | Path | None = None, **overrides: Any) -
 
 def backbone_available() -> bool:
     """Whether the trained RowFollowNet weights are present (``checkpoints/rowfollownet/model.pt``)."""
-    from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+    from lecrop_torchrl.paths import BACKBONE_DIR
 
     return (BACKBONE_DIR / "model.pt").is_file()
 
@@ -56,7 +56,7 @@ def default_visual_perception() -> str:
 
 def warn_if_no_backbone(method: str) -> None:
     if not backbone_available():
-        from lecrop_torchrl.envs.transforms import BACKBONE_DIR
+        from lecrop_torchrl.paths import BACKBONE_DIR
 
         print(f"WARNING: {method}: RowFollowNet weights not found at {BACKBONE_DIR / 'model.pt'}; the method's "
               f"default perception is 'analytic' (surrogate heatmaps) instead of the paper's 'backbone'. "

@@ -22,9 +22,10 @@ from torch import nn
 
 from lecrop_torchrl.baselines.common import load_config, warn_if_no_backbone
 from lecrop_torchrl.baselines.unicycle import MPPITracker, TrackingMPC
-from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
+from lecrop_torchrl.geometry.camera import CameraModel
+from lecrop_torchrl.geometry.keypoints import pose_from_keypoints
 from lecrop_torchrl.perception.analytic import heatmap_argmax
-from lecrop_torchrl.perception.keypoints import CameraModel, pose_from_keypoints
+from lecrop_torchrl.robot import ROBOT
 
 OUT_KEYS = ["action", ("baseline", "offset"), ("baseline", "heading"), ("baseline", "valid")]
 

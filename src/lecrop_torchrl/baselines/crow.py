@@ -35,9 +35,8 @@ from torch import nn
 
 from lecrop_torchrl.baselines.common import load_config
 from lecrop_torchrl.baselines.unicycle import TrackingMPC
-from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP
-from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
 from lecrop_torchrl.envs.lidar import LidarSpec
+from lecrop_torchrl.robot import CONTROL_TIMESTEP, ROBOT
 
 DEFAULT_SPEC = LidarSpec()
 OUT_KEYS = ["action", ("baseline", "offset"), ("baseline", "heading"), ("baseline", "rows_fitted")]

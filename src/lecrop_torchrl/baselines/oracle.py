@@ -10,7 +10,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from lecrop_torchrl.envs.crop_row import OMEGA_RANGE, V_RANGE
+from lecrop_torchrl.robot import OMEGA_RANGE, V_RANGE
 
 
 class OracleController(nn.Module):

@@ -13,19 +13,17 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 import sys
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
+import torch
+import yaml
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import yaml  # noqa: E402
-
-from lecrop_torchrl.envs import load_scenario, make_env  # noqa: E402
-from lecrop_torchrl.evaluation.field_protocol import run_field_protocol, write_json_atomic  # noqa: E402
-from lecrop_torchrl.evaluation.methods import make_policy  # noqa: E402
+from lecrop_torchrl.envs import load_scenario, make_env
+from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+from lecrop_torchrl.evaluation.methods import make_policy
+from lecrop_torchrl.io import write_json_atomic
 
 
 def _nest(path: str, value):

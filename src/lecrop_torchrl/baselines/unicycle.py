@@ -21,7 +21,7 @@ from typing import Any
 
 import torch
 
-from lecrop_torchrl.envs.crop_row import CONTROL_TIMESTEP, FILTER_NEW, OMEGA_RANGE, V_RANGE
+from lecrop_torchrl.robot import CONTROL_TIMESTEP, FILTER_NEW, OMEGA_RANGE, V_RANGE
 
 
 def to_physical(a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

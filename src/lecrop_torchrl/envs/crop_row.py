@@ -24,38 +24,33 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from lecrop_torchrl.envs.crop_row_mjcf import (
-    FAR_TILE_CELLS,
-    FAR_TILE_DISTANCE,
-    HIDDEN_GROUP,
-    PARKED_Z,
-    ROBOT,
-    WORLD_PHYSICS,
-    RobotSpec,
-    WorldPhysics,
-    build_mjcf,
-    slot_counts,
-    terrain_tiles,
-)
-from lecrop_torchrl.envs.field import Field, generate_field, ground_height, terrain_extent, terrain_heights
+from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, WorldPhysics, build_mjcf, slot_counts
+from lecrop_torchrl.envs.field import Field, generate_field
 from lecrop_torchrl.envs.lidar import Lidar
 from lecrop_torchrl.envs.scenario import Scenario, load_scenario
-from lecrop_torchrl.perception.keypoints import row_keypoints
+from lecrop_torchrl.envs.streaming import STREAM_AHEAD, STREAM_BEHIND, PlantStreamer, TileCuller
+from lecrop_torchrl.envs.terrain import ground_height, terrain_extent, terrain_heights, write_terrain
+from lecrop_torchrl.geometry.keypoints import row_keypoints
+from lecrop_torchrl.paths import TASKS_DIR
+from lecrop_torchrl.robot import (
+    CONTROL_TIMESTEP,
+    FILTER_NEW,
+    OMEGA_RANGE,
+    ROBOT,
+    V_RANGE,
+    RobotSpec,
+    scale_action,
+    unscale_action,
+)
 
 SUITE = containers.TaggedTasks()
-TASKS_DIR = Path(__file__).resolve().parents[3] / "tasks"
 
-CONTROL_TIMESTEP = 0.05  # 20 Hz
-V_RANGE = (0.1, 1.0)  # m/s
-OMEGA_RANGE = (-0.9, 0.9)  # rad/s
-FILTER_NEW = 0.3  # a~_t = 0.3 a_t + 0.7 a~_{t-1}
 COLLISION_KINDS = ("none", "plant", "lane")
 SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
 # m above its resting height that a (re)spawned body is released from, level. On rough ground the restart from rest
 # turns the robot by ~2 deg in its first metre whatever this is (0-5 mm, or the body tilted to the ground under its
 # wheels): the wheels' traction differs while they spin up (docs/results/gap_mechanism_s16/).
 SPAWN_CLEARANCE = 0.005
-STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,22 +61,6 @@ class RewardWeights:
     alpha: float = 1.2
     beta: float = 0.6
     gamma: float = 30.0
-
-
-def scale_action(a: np.ndarray) -> np.ndarray:
-    """Normalised [-1, 1]^2 action -> physical (v, omega)."""
-    a = np.clip(np.asarray(a, float), -1.0, 1.0)
-    v = V_RANGE[0] + (a[..., 0] + 1.0) * 0.5 * (V_RANGE[1] - V_RANGE[0])
-    w = OMEGA_RANGE[0] + (a[..., 1] + 1.0) * 0.5 * (OMEGA_RANGE[1] - OMEGA_RANGE[0])
-    return np.stack([v, w], axis=-1)
-
-
-def unscale_action(cmd: np.ndarray) -> np.ndarray:
-    """Physical (v, omega) -> normalised [-1, 1]^2 action (inverse of :func:`scale_action`)."""
-    cmd = np.asarray(cmd, float)
-    a0 = 2.0 * (cmd[..., 0] - V_RANGE[0]) / (V_RANGE[1] - V_RANGE[0]) - 1.0
-    a1 = 2.0 * (cmd[..., 1] - OMEGA_RANGE[0]) / (OMEGA_RANGE[1] - OMEGA_RANGE[0]) - 1.0
-    return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
 
 
 def dynamics_digest(robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
@@ -102,51 +81,6 @@ def paper_reward(cmd: np.ndarray, prev_cmd: np.ndarray, collided: bool, v_target
     p_stab = w.alpha * om**2 + w.beta * (abs(v - prev_cmd[0]) + abs(om - prev_cmd[1]))
     p_col = w.gamma * float(collided)
     return float(math.exp(r_task) / (1.0 + math.exp(p_stab + p_col)))
-
-
-class TileCuller:
-    """Which terrain render tiles a camera draws: those its view frustum can reach, each as its fine version
-    (``ground_tile*``) within FAR_TILE_DISTANCE of the camera and as its coarse far version (``ground_far*``)
-    beyond.
-
-    A tile is left out only when all eight corners of its box lie outside one of the frustum's six planes
-    (near, far, left, right, top, bottom), so nothing in view is dropped; the planes are widened by 2 %.
-    """
-
-    def __init__(self, physics: Physics, camera: str, height: int, width: int) -> None:
-        m = physics.model
-        self.cam = m.name2id(camera, "camera")
-        names = [m.id2name(i, "geom") or "" for i in range(m.ngeom)]
-        self.fine = np.array([i for i, n in enumerate(names) if n.startswith("ground_tile")], dtype=int)
-        self.coarse = np.array([i for i, n in enumerate(names) if n.startswith("ground_far")], dtype=int)
-        size = m.hfield_size[m.geom_dataid[self.fine]]  # [T, 4]: half x, half y, top, base depth
-        sign = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)] * 2, dtype=float)  # [8, 2]
-        top = np.repeat([False, True], 4)  # bottom, then top corners
-        self.centre, self.half = m.geom_pos[self.fine, :2], size[:, :2]
-        self.corners = np.empty((len(self.fine), 8, 3))
-        self.corners[..., :2] = self.centre[:, None] + sign * self.half[:, None]
-        self.corners[..., 2] = m.geom_pos[self.fine, None, 2] + np.where(top, size[:, None, 2], -size[:, None, 3])
-        self.tan_v = 1.02 * math.tan(math.radians(float(m.cam_fovy[self.cam])) / 2)
-        self.tan_h = self.tan_v * width / height
-        self.near = float(m.vis.map.znear * m.stat.extent)
-        self.far = float(m.vis.map.zfar * m.stat.extent)
-
-    def groups(self, physics: Physics) -> tuple[np.ndarray, np.ndarray]:
-        """Geom groups [T] of the fine and the far tiles for the camera's current pose (0 drawn, else hidden)."""
-        pos, axes = physics.data.cam_xpos[self.cam], physics.data.cam_xmat[self.cam].reshape(3, 3)
-        c = (self.corners - pos) @ axes  # camera frame: x right, y up, looking along -z
-        depth = -c[..., 2]
-        outside = (depth < self.near, depth > self.far, c[..., 0] < -self.tan_h * depth,
-                   c[..., 0] > self.tan_h * depth, c[..., 1] < -self.tan_v * depth, c[..., 1] > self.tan_v * depth)
-        seen = ~np.any([o.all(-1) for o in outside], axis=0)
-        gap = np.maximum(np.abs(pos[:2] - self.centre) - self.half, 0.0)  # to the tile's nearest point
-        near = np.hypot(gap[:, 0], gap[:, 1]) < FAR_TILE_DISTANCE
-        return np.where(seen & near, 0, HIDDEN_GROUP), np.where(seen & ~near, 0, HIDDEN_GROUP)
-
-    def restore(self, physics: Physics) -> None:
-        """The whole ground in its fine version, as every other camera draws it."""
-        physics.model.geom_group[self.fine] = 0
-        physics.model.geom_group[self.coarse] = HIDDEN_GROUP
 
 
 class Physics(dm_mujoco.Physics):
@@ -258,63 +192,6 @@ class Physics(dm_mujoco.Physics):
         to_lane = np.diag([d, d, 1.0])  # reverse driving mirrors x and y
         origin = np.array([0.0 if d > 0 else self.row_length, self.lane_y, 0.0])
         return to_lane @ (pos - origin), to_lane @ rot_w
-
-
-class PlantStreamer:
-    """Keeps the plant and leaf geom slots filled with the field's plants near the robot."""
-
-    def __init__(self, physics: Physics, n_plants: int, n_leaves: int):
-        model = physics.model
-        self.plant_ids = np.array([model.name2id(f"plant_{i}", "geom") for i in range(n_plants)])
-        self.leaf_ids = np.array([model.name2id(f"leaf_{i}", "geom") for i in range(n_leaves)], dtype=int)
-        self.plant_range = (int(self.plant_ids.min()), int(self.plant_ids.max()) + 1) if n_plants else (0, 0)
-        self.field: Field | None = None
-        self.window: tuple[float, float] | None = None
-
-    def set_field(self, field: Field):
-        self.field, self.window = field, None
-
-    def update(self, physics: Physics, x: float, direction: float, force: bool = False):
-        """Fill the slots with plants whose x lies in the window around world ``x`` (quantised to 1 m)."""
-        ahead, behind = (STREAM_AHEAD, STREAM_BEHIND) if direction > 0 else (STREAM_BEHIND, STREAM_AHEAD)
-        x0 = math.floor(x) - behind
-        window = (x0, x0 + behind + ahead + 1.0)
-        if window == self.window and not force:
-            return
-        self.window = window
-        f, model = self.field, physics.model
-        sel = np.nonzero((f.x >= window[0]) & (f.x <= window[1]))[0][: len(self.plant_ids)]
-        n = len(sel)
-        ids = self.plant_ids
-        model.geom_pos[ids, 2] = PARKED_Z
-        model.geom_pos[ids[:n], 0] = f.x[sel]
-        model.geom_pos[ids[:n], 1] = f.y[sel]
-        model.geom_pos[ids[:n], 2] = f.ground[sel] + f.height[sel] / 2
-        model.geom_size[ids[:n], 0] = f.radius[sel]
-        model.geom_size[ids[:n], 1] = f.height[sel] / 2
-        model.geom_rbound[ids[:n]] = np.hypot(f.radius[sel], f.height[sel] / 2)
-        model.geom_aabb[ids[:n], 3:] = np.stack([f.radius[sel], f.radius[sel], f.height[sel] / 2], 1)
-        model.geom_rgba[ids[:n]] = f.rgba[sel]
-        if len(self.leaf_ids):
-            leaves = np.nonzero(np.isin(f.leaf_plant, sel))[0][: len(self.leaf_ids)]
-            self._place_leaves(model, leaves)
-
-    def _place_leaves(self, model, leaves: np.ndarray):
-        f, ids, m = self.field, self.leaf_ids, len(leaves)
-        model.geom_pos[ids, 2] = PARKED_Z
-        plant = f.leaf_plant[leaves]
-        yaw, length = f.leaf_yaw[leaves], f.leaf_length[leaves]
-        model.geom_pos[ids[:m], 0] = f.x[plant] + np.cos(yaw) * length / 2
-        model.geom_pos[ids[:m], 1] = f.y[plant] + np.sin(yaw) * length / 2
-        model.geom_pos[ids[:m], 2] = f.ground[plant] + f.leaf_z[leaves]
-        model.geom_size[ids[:m], 0] = length / 2
-        model.geom_size[ids[:m], 1] = np.where(f.leaf_occludes[leaves], 0.06, 0.03)
-        model.geom_rbound[ids[:m]] = length / 2 + 0.06
-        droop = 0.25  # leaves bend down a little
-        quat = np.stack([np.cos(yaw / 2) * np.cos(droop / 2), -np.sin(yaw / 2) * np.sin(droop / 2),
-                         np.cos(yaw / 2) * np.sin(droop / 2), np.sin(yaw / 2) * np.cos(droop / 2)], 1)
-        model.geom_quat[ids[:m]] = quat
-        model.geom_rgba[ids[:m]] = f.leaf_rgba[leaves]
 
 
 class CropRow(base.Task):
@@ -493,25 +370,6 @@ class CropRow(base.Task):
         return float(1.0 - math.exp(-f.leaf_length[near].sum() / 0.4))
 
 
-def write_terrain(model, heights: np.ndarray, extent: tuple[float, float, float, float]) -> None:
-    """The height map into the contact height field and its render tiles, fine and far (``build_mjcf``
-    declares their sizes only). Samples are 0..1 of the elevation size, which is the map's maximum; MuJoCo's
-    rows run along +y from the field's -y edge, as the map's do. The far version of a tile samples the map
-    (bilinear) on its coarser grid. Called before any render context uploads the height fields."""
-    x0, x1, y0, y1 = extent
-    dx, dy = (x1 - x0) / (heights.shape[1] - 1), (y1 - y0) / (heights.shape[0] - 1)
-    pieces = [heights]
-    for r0, r1, c0, c1 in terrain_tiles(heights.shape):
-        pieces.append(heights[r0:r1 + 1, c0:c1 + 1])
-        gx, gy = np.meshgrid(np.linspace(x0 + c0 * dx, x0 + c1 * dx, FAR_TILE_CELLS + 1),
-                             np.linspace(y0 + r0 * dy, y0 + r1 * dy, FAR_TILE_CELLS + 1))
-        pieces.append(ground_height(heights, extent, gx, gy))
-    if model.nhfield != len(pieces):
-        raise ValueError(f"model has {model.nhfield} height fields, the map makes {len(pieces)}")
-    for adr, piece in zip(model.hfield_adr, pieces, strict=True):
-        model.hfield_data[adr:adr + piece.size] = piece.ravel() / model.hfield_size[0, 2]
-
-
 def make_environment(scenario: Scenario | str | Path, *, lane: int | None = None, direction: int = 1,
                      max_steps: int | None = 500, v_target: float = 0.9, grace_steps: int = 10,
                      max_distance: float = 120.0, lidar: bool = False, seed: int | None = None,
@@ -544,6 +402,8 @@ def _suite_task(name: str):
     return factory
 
 
-for _name, _tags in (("train_cylinders", ("benchmarking",)), ("field_flowering", ()), ("field_harvested", ()),
-                     ("gap_row", ())):
-    SUITE.add(*_tags)(_suite_task(_name))
+#: The training world is the benchmarking task; every other scenario file is a task of its own.
+BENCHMARKING = ("train_cylinders",)
+
+for _path in sorted(TASKS_DIR.glob("*.yaml")):
+    SUITE.add(*(("benchmarking",) if _path.stem in BENCHMARKING else ()))(_suite_task(_path.stem))

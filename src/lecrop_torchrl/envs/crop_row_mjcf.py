@@ -17,65 +17,15 @@ import math
 
 import numpy as np
 
-from lecrop_torchrl.envs.field import LEAVES_PER_PLANT, terrain_extent
+from lecrop_torchrl.envs.field import LEAVES_PER_PLANT
 from lecrop_torchrl.envs.scenario import Scenario
-from lecrop_torchrl.perception.keypoints import CameraModel
+from lecrop_torchrl.envs.terrain import FAR_TILE_CELLS, terrain_extent, terrain_tiles
+from lecrop_torchrl.robot import ROBOT, RobotSpec
 
 GROUND, WHEEL, CHASSIS, PLANT = 1, 2, 4, 8
 PARKED_Z = -20.0  # unused slots wait far below the ground
 HIDDEN_GROUP = 3  # geom group MuJoCo's default render options leave out
-TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
-FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
-FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
 WHEELS = ("left", "right")
-
-
-def terrain_tiles(shape: tuple[int, int], cells: int = TERRAIN_TILE) -> list[tuple[int, int, int, int]]:
-    """Render tiles of a height map of ``shape`` [ny, nx]: ``(r0, r1, c0, c1)`` sample ranges, inclusive, with
-    neighbouring tiles sharing their border samples so that together they draw the same surface."""
-    ny, nx = shape
-    rows = [(r, min(r + cells, ny - 1)) for r in range(0, ny - 1, cells)]
-    cols = [(c, min(c + cells, nx - 1)) for c in range(0, nx - 1, cells)]
-    return [(r0, r1, c0, c1) for r0, r1 in rows for c0, c1 in cols]
-
-
-@dataclasses.dataclass(frozen=True)
-class RobotSpec:
-    """Geometry of the skid-steer robot and its sensors (TerraSentia-like)."""
-
-    length: float = 0.54
-    width: float = 0.32
-    chassis_height: float = 0.2
-    clearance: float = 0.06
-    mass: float = 12.0
-    wheel_radius: float = 0.09
-    wheel_mass: float = 0.6
-    track: float = 0.26
-    wheel_width: float = 0.05
-    caster_x: float = 0.2
-    caster_radius: float = 0.04
-    caster_stiffness: float = 2000.0  # N/m, the casters' vertical springs
-    caster_preload: float = 0.01  # m the springs' rest lengths reach below the ground: they press the casters down
-    caster_travel: float = 0.04  # m a caster can rise (the slide's upper stop)
-    caster_damping: float = 40.0  # N s/m
-    wheel_torque: float = 12.0  # N m per wheel (actuator force limit)
-    wheel_kv: float = 20.0  # velocity-actuator gain (N m per rad/s)
-    wheel_armature: float = 0.02  # kg m^2: the gear motor's rotor inertia reflected onto each wheel hinge
-    wheel_damping: float = 0.02  # N m s/rad, the wheel hinges' viscous friction
-    wheel_speed_limit: float = 20.0  # rad/s, the velocity actuators' control range
-    tyre_friction: tuple[float, float, float] = (1.0, 0.02, 0.001)  # sliding, torsional, rolling
-    caster_mass: float = 0.2
-    caster_lift: float = 0.008  # m the casters' bodies are built above ground contact (the springs push them down)
-    caster_drop: float = 0.02  # m a caster can fall (the slide's lower stop)
-    camera: CameraModel = CameraModel()
-
-    @property
-    def body_z(self) -> float:
-        """Height of the body frame above the ground when resting on its wheels."""
-        return self.wheel_radius
-
-
-ROBOT = RobotSpec()
 
 
 @dataclasses.dataclass(frozen=True)

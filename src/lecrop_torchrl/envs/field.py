@@ -1,18 +1,18 @@
-"""The plants of a field, drawn from a scenario: positions, sizes, colours, leaves, gaps and terrain.
+"""The plants of a field, drawn from a scenario: positions, sizes, colours, leaves and gaps.
 
 A :class:`Field` is pure data (numpy arrays sorted by position along the row). The MJCF holds a fixed pool of
-geom *slots* that :class:`PlantStreamer` fills with the plants near the robot, so rendering and collision cost
+geom *slots* that :class:`~lecrop_torchrl.envs.streaming.PlantStreamer` fills with the plants near the robot, so rendering and collision cost
 stay bounded whatever the row length (moving pre-built geoms is ~10x cheaper than re-compiling the MJCF).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 
 from lecrop_torchrl.envs.scenario import Scenario
+from lecrop_torchrl.envs.terrain import ground_height, terrain_extent, terrain_heights
 
 # RGB palettes per stage (linear 0..1). Cylinders follow the paper: untextured green / red / blue.
 _CYLINDER_RGB = {
@@ -141,67 +141,3 @@ def _plant_colors(s: Scenario, rng: np.random.Generator, n: int) -> np.ndarray:
         return np.clip(base * rng.uniform(0.85, 1.15, (n, 1)), 0, 1)
     lo, hi = (np.array(c) for c in _STALK_RGB[s.stage])
     return lo + (hi - lo) * rng.random((n, 1))
-
-
-TERRAIN_RESOLUTION = 0.1  # m per height-map cell
-TERRAIN_MARGIN = 5.0  # m of ground beyond the rows on each side
-
-
-def terrain_extent(s: Scenario) -> tuple[float, float, float, float]:
-    """World rectangle (x0, x1, y0, y1) covered by the ground."""
-    return (-TERRAIN_MARGIN, s.row_length + TERRAIN_MARGIN, -TERRAIN_MARGIN,
-            (s.num_rows - 1) * s.row_spacing + TERRAIN_MARGIN)
-
-
-def terrain_heights(s: Scenario) -> np.ndarray:
-    """A height map [ny, nx] for the scenario's terrain (fixed per scenario seed), zeros when flat.
-
-    Computed once per terrain (~0.4 s for a field, which builds it three times per env) and cached; the
-    array returned is read-only.
-    """
-    return _terrain_heights(terrain_extent(s), float(s.terrain["roughness"]), float(s.terrain["bump_height"]),
-                            int(s.seed))
-
-
-def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float], x, y) -> np.ndarray:
-    """Terrain height (m) under world ``(x, y)`` (arrays or floats), bilinear in the height map.
-
-    MuJoCo's height field splits each 10 cm cell into two triangles instead; on this smooth terrain the two
-    surfaces differ by a few millimetres at most.
-    """
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    if not heights.any():
-        return np.zeros(np.broadcast(x, y).shape)
-    x0, _, y0, _ = extent
-    fx, fy = (x - x0) / TERRAIN_RESOLUTION, (y - y0) / TERRAIN_RESOLUTION
-    i = np.clip(np.floor(fy), 0, heights.shape[0] - 2).astype(int)
-    j = np.clip(np.floor(fx), 0, heights.shape[1] - 2).astype(int)
-    ty, tx = np.clip(fy - i, 0, 1), np.clip(fx - j, 0, 1)
-    h = heights
-    return (1 - ty) * ((1 - tx) * h[i, j] + tx * h[i, j + 1]) + ty * ((1 - tx) * h[i + 1, j] + tx * h[i + 1, j + 1])
-
-
-@functools.lru_cache(maxsize=8)
-def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
-    x0, x1, y0, y1 = extent
-    nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
-    ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
-    h = np.zeros((ny, nx))  # flat: stays zeros
-    rng = np.random.default_rng(seed + 7919)
-    if rough > 0:
-        # Smooth noise: white noise blurred with a separable box filter (~0.5 m correlation length).
-        noise = rng.normal(0, 1, (ny, nx))
-        k = np.ones(5) / 5
-        for axis in (0, 1):
-            noise = np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), axis, noise)
-        h += rough * noise / max(noise.std(), 1e-9)
-    if bump > 0:
-        n_bumps = int((x1 - x0) * (y1 - y0) / 4.0)  # about one bump every 4 m^2
-        gx, gy = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
-        for cx, cy, amp, w in zip(rng.uniform(x0, x1, n_bumps), rng.uniform(y0, y1, n_bumps),
-                                  rng.uniform(0.3, 1.0, n_bumps) * bump, rng.uniform(0.1, 0.3, n_bumps),
-                                  strict=True):
-            h += amp * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * w**2))
-    h = h - h.min()
-    h.flags.writeable = False  # shared by every caller of the cache
-    return h

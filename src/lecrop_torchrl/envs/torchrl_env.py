@@ -18,8 +18,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
 from lecrop_torchrl.envs.crop_row import CropRow, make_environment
-from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
 from lecrop_torchrl.envs.scenario import _SCHEMA, Scenario, load_scenario
+from lecrop_torchrl.robot import ROBOT
 
 # Observation entries of the dm_control task -> (TensorDict key, shape, dtype).
 _INFO = {

@@ -10,6 +10,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
+from lecrop_torchrl.paths import BACKBONE_DIR
 from lecrop_torchrl.perception.analytic import (
     HEATMAP_SHAPE,
     SurrogateParams,
@@ -22,7 +23,6 @@ HEATMAP_OBS_SCALE = HEATMAP_SHAPE[1] * HEATMAP_SHAPE[2] / 100.0
 """The observation carries ``heatmap * 44.8``: a linear rescaling (nothing of the distribution is lost) that
 puts a sharp peak near 3.6 and a uniform channel at 0.01, a range an MLP encoder takes well."""
 OBSERVATION_SIZE = int(np.prod(HEATMAP_SHAPE)) + 2
-BACKBONE_DIR = Path(__file__).resolve().parents[3] / "checkpoints" / "rowfollownet"
 
 _ANALYTIC_IN = [("info", "keypoints"), ("info", "outer_keypoints"), ("info", "visibility"), ("info", "occlusion"),
                 ("info", "noise_seed")]

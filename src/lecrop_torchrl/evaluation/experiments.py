@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from lecrop_torchrl.io import write_json_atomic
+
 __all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_perception", "job_weights", "jobs_for", "run_job", "run_jobs"]
 
 #: experiment -> (scenario files, methods, runs key); ``failures`` re-uses the field and gap runs. The gap runs
@@ -130,7 +132,6 @@ def map_processes(fn, items: list, workers: int):
 
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
     # one core per run: Mesa's llvmpipe would otherwise start a render thread per CPU in every worker
     os.environ.setdefault("LP_NUM_THREADS", str(job.threads))
     import torch
@@ -189,12 +190,11 @@ def job_perception(job: Job) -> str:
 
 def job_weights(job: Job) -> list[Path]:
     """The weight files ``job`` reads: the backbone's for backbone perception, the agent's for LeCropFollow."""
-    from lecrop_torchrl.envs.transforms import BACKBONE_DIR
-    from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHECKPOINT
+    from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
 
     files = sorted(BACKBONE_DIR.glob("*.pt")) if job_perception(job) == "backbone" else []
     if job.method.startswith("lecropfollow"):
-        files.append(Path(job.agent) if job.agent else DEFAULT_CHECKPOINT)
+        files.append(Path(job.agent) if job.agent else AGENT_CHECKPOINT)
     return files
 
 
@@ -256,9 +256,7 @@ def _store(cache_dir: Path | None, job: Job, record: dict[str, Any], commit: str
     if cache_dir is None:
         return
     path = _job_file(cache_dir, job)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps({"job": _job_key(job), "record": record, "commit": commit}))
-    os.replace(tmp, path)
+    write_json_atomic({"job": _job_key(job), "record": record, "commit": commit}, path, indent=None)
 
 
 def cached_commits(cache_dir: str | os.PathLike, jobs: list[Job]) -> dict[str, int]:

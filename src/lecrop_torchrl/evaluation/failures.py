@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from lecrop_torchrl.geometry.keypoints import pose_from_keypoints
 from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy
-from lecrop_torchrl.perception.keypoints import pose_from_keypoints
 
 __all__ = ["FAILURE_MODES", "PHYSICAL", "SEMANTIC", "FailureRules", "Telemetry", "classify", "group_of"]
 

@@ -4,18 +4,15 @@ lane centre at that point and continue. Returns per-run records and the aggregat
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from torchrl.envs.utils import step_mdp
 
-from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, CONTROL_TIMESTEP
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
 from lecrop_torchrl.evaluation.failures import FailureRules, Telemetry, classify
+from lecrop_torchrl.robot import CONTROL_TIMESTEP
 
 
 @dataclasses.dataclass
@@ -111,18 +108,3 @@ def summarize(runs: list[RunResult], **meta: Any) -> dict[str, Any]:
         "max_dist_without_collision": float(clear.max()) if len(runs) else float("nan"),
         "completed_runs": int(sum(r.completed for r in runs)),
     }
-
-
-def write_json_atomic(data: dict[str, Any], path: str | Path) -> Path:
-    """Write JSON to ``path`` through a temporary file in the same folder, so no half file is ever left."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path

@@ -287,7 +287,7 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
 
 def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: tuple[float, float] | None) -> dict:
     """Write metrics.json, CSV tables, figures and report.md; returns the metrics."""
-    from .field_protocol import write_json_atomic
+    from ..io import write_json_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

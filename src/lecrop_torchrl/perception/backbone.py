@@ -14,7 +14,6 @@ other input size is resized to it. Each channel is a spatial softmax, so it sums
 from __future__ import annotations
 
 import hashlib
-import json
 from pathlib import Path
 
 import torch
@@ -22,6 +21,7 @@ import torch.nn.functional as F
 from tensordict import TensorDictBase
 from torch import nn
 
+from lecrop_torchrl.io import torch_save_atomic, write_json_atomic
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE
 from lecrop_torchrl.perception.heatmap_transform import HeatmapTransform
 
@@ -125,14 +125,10 @@ def save_backbone(model: RowFollowNet, path: str | Path, manifest: dict) -> Path
     """Write weights (``model.pt``) and ``manifest.json`` into ``path`` atomically (temp file + rename)."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    tmp = path / ".model.pt.tmp"
-    torch.save({"config": model.config, "state_dict": model.state_dict()}, tmp)
-    digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
-    tmp.replace(path / "model.pt")
+    torch_save_atomic({"config": model.config, "state_dict": model.state_dict()}, path / "model.pt")
+    digest = hashlib.sha256((path / "model.pt").read_bytes()).hexdigest()
     manifest = {**manifest, "sha256": digest, "config": {**manifest.get("config", {}), "model": model.config}}
-    mtmp = path / ".manifest.json.tmp"
-    mtmp.write_text(json.dumps(manifest, indent=2))
-    mtmp.replace(path / "manifest.json")
+    write_json_atomic(manifest, path / "manifest.json")
     return path / "model.pt"
 
 

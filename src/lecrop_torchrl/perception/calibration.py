@@ -15,9 +15,9 @@ import dataclasses
 import numpy as np
 from scipy.optimize import minimize
 
+from lecrop_torchrl.geometry.keypoints import CHANNELS
 from lecrop_torchrl.perception.analytic import SurrogateParams, render_heatmap, spatial_entropy
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of
-from lecrop_torchrl.perception.keypoints import CHANNELS
 from lecrop_torchrl.perception.metrics import keypoint_errors
 
 SEARCH = {

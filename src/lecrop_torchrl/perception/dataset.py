@@ -12,18 +12,22 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 from tqdm import tqdm
 
-from lecrop_torchrl.envs.crop_row_mjcf import ROBOT
-from lecrop_torchrl.envs.torchrl_env import make_env
+from lecrop_torchrl.io import atomic_path, write_json_atomic
+from lecrop_torchrl.robot import ROBOT
 
 STAGE_SCENARIOS = {"flowering": "field_flowering.yaml", "harvested": "field_harvested.yaml",
                    "cylinders": "train_cylinders.yaml"}
 CONDITIONS = ("full", "gap", "occlusion")
+#: ``(scenario path, **scenario overrides and env options) -> TorchRL env``, e.g. ``lecrop_torchrl.envs.make_env``
+EnvFactory = Callable[..., Any]
 
 
 @dataclasses.dataclass
@@ -82,8 +86,12 @@ def _set_camera(physics, pitch_deg: float, roll_deg: float):
     physics.named.model.cam_quat["front"] = quat
 
 
-def render_dataset(cfg: DataConfig) -> Path:
-    """Render all stages into ``cfg.out`` (shards + manifest); returns the manifest path."""
+def render_dataset(cfg: DataConfig, make_env: EnvFactory) -> Path:
+    """Render all stages into ``cfg.out`` (shards + manifest); returns the manifest path.
+
+    ``make_env`` builds the simulator (``lecrop_torchrl.envs.make_env``): perception sits below the simulator and
+    takes it as an argument, so that the simulator may use perception's heatmaps without an import cycle.
+    """
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     seq = np.random.SeedSequence(cfg.seed)
@@ -99,23 +107,19 @@ def render_dataset(cfg: DataConfig) -> Path:
         for field in range(n_fields):
             count = min(cfg.frames_per_field, n_frames - field * cfg.frames_per_field)
             split = "heldout" if stage == "cylinders" or field in heldout else "train"
-            data = _render_field(cfg, stage, stage_rng, count, bar)
+            data = _render_field(cfg, make_env, stage, stage_rng, count, bar)
             name = f"{stage}_{field:03d}.npz"
-            tmp = out / f".{name}.tmp.npz"
-            np.savez_compressed(tmp, **data)
-            tmp.replace(out / name)
+            with atomic_path(out / name, suffix=".npz") as tmp:
+                np.savez_compressed(tmp, **data)
             shards.append({"file": name, "stage": stage, "split": split, "frames": count, "field": field})
     bar.close()
     manifest = {"config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()},
                 "shards": shards, "frames": total, "conditions": list(CONDITIONS),
                 "keypoint_units": "camera image pixels (224x320), u right, v down"}
-    tmp = out / ".manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=2))
-    tmp.replace(out / "manifest.json")
-    return out / "manifest.json"
+    return write_json_atomic(manifest, out / "manifest.json")
 
 
-def _render_field(cfg: DataConfig, stage: str, rng: np.random.Generator, count: int, bar,
+def _render_field(cfg: DataConfig, make_env: EnvFactory, stage: str, rng: np.random.Generator, count: int, bar,
                   overrides: dict | None = None) -> dict:
     """Render ``count`` frames of one field of ``stage``; ``overrides`` replace the drawn scenario variations."""
     variations = {**_field_overrides(stage, rng), **(overrides or {})}

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lecrop_torchrl.geometry.keypoints import CHANNELS, pose_from_keypoints
 from lecrop_torchrl.perception.analytic import (
     HEATMAP_SHAPE,
     IMAGE_TO_HEATMAP,
@@ -12,7 +13,6 @@ from lecrop_torchrl.perception.analytic import (
     spatial_entropy,
 )
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of
-from lecrop_torchrl.perception.keypoints import CHANNELS, pose_from_keypoints
 
 
 def keypoint_errors(heatmaps: np.ndarray, keypoints: np.ndarray) -> np.ndarray:

@@ -22,14 +22,14 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from ..paths import AGENT_CHECKPOINT
 from ..world_model.checkpoint import CheckpointError, agent_from_checkpoint
 from ..world_model.math import two_hot_decode
 from .mppi import BatchedTdMpc2Planner
 
-__all__ = ["DEFAULT_CHECKPOINT", "DEFAULT_CHOICE", "LeCropFollowPolicy", "lecropfollow_policy"]
+__all__ = ["DEFAULT_CHOICE", "LeCropFollowPolicy", "lecropfollow_policy"]
 
 #: The agent ``make demo`` and ``navigate.py method=lecropfollow*`` use unless told otherwise.
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[3] / "checkpoints" / "lecropfollow" / "agent.pt"
 
 #: The executed sequence when navigating: the paper's reward-weighted mean of the elites (session 11, 12 + 12 field
 #: runs: 0.25 / 0.9 collisions per flowering / harvested run against 1.2 / 2.2 with TD-MPC2's Gumbel draw;
@@ -50,7 +50,7 @@ class LeCropFollowPolicy:
             ``"gumbel"`` (TD-MPC2's draw, what training uses); see :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`.
     """
 
-    def __init__(self, checkpoint: str | os.PathLike = DEFAULT_CHECKPOINT, *, mode: str = "full",
+    def __init__(self, checkpoint: str | os.PathLike = AGENT_CHECKPOINT, *, mode: str = "full",
                  bf16: bool = False, deterministic: bool = True, choice: str = DEFAULT_CHOICE) -> None:
         path = Path(checkpoint)
         if not path.is_file():
@@ -98,5 +98,5 @@ def lecropfollow_policy(mode: str = "full", checkpoint: str | os.PathLike | None
                         bf16: bool = False, deterministic: bool = True,
                         choice: str = DEFAULT_CHOICE) -> LeCropFollowPolicy:
     """Factory for :data:`lecrop_torchrl.evaluation.methods.METHODS`."""
-    return LeCropFollowPolicy(checkpoint or DEFAULT_CHECKPOINT, mode=mode, bf16=bf16, deterministic=deterministic,
+    return LeCropFollowPolicy(checkpoint or AGENT_CHECKPOINT, mode=mode, bf16=bf16, deterministic=deterministic,
                               choice=choice)

@@ -24,6 +24,7 @@ joined by :func:`merge_runs` into the recording one recorder would have made of 
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -31,8 +32,10 @@ import matplotlib
 import numpy as np
 import rerun as rr
 
-from lecrop_torchrl.envs.crop_row import COLLISION_KINDS, CONTROL_TIMESTEP, FILTER_NEW, scale_action
+from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
 from lecrop_torchrl.envs.transforms import HEATMAP_OBS_SCALE
+from lecrop_torchrl.io import atomic_path
+from lecrop_torchrl.robot import CONTROL_TIMESTEP, FILTER_NEW, scale_action
 
 __all__ = ["HEATMAP_CHANNELS", "RolloutRecorder", "imagined_paths", "merge_runs"]
 
@@ -91,8 +94,9 @@ class RolloutRecorder:
     def __init__(self, path: str | os.PathLike, *, application_id: str = "lecropfollow",
                  image_quality: int = 80, image_every: int = 2, z: float = 0.05, path_every: int = 10) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.tmp")
+        # the recording streams into a temporary file that replaces ``path`` on close (removed on error)
+        self._file = contextlib.ExitStack()
+        self._tmp = self._file.enter_context(atomic_path(self.path, suffix=".rrd"))
         self.rec = rr.RecordingStream(application_id)
         self.rec.save(str(self._tmp))
         self.image_quality = int(image_quality)
@@ -221,7 +225,7 @@ class RolloutRecorder:
         self._flush_path()
         self.rec.flush()
         self.rec.disconnect()
-        os.replace(self._tmp, self.path)
+        self._file.close()
         return self.path
 
     def __enter__(self) -> RolloutRecorder:
@@ -232,7 +236,7 @@ class RolloutRecorder:
             self.close()
         else:
             self.rec.disconnect()
-            self._tmp.unlink(missing_ok=True)
+            self._file.__exit__(exc_type, exc, tb)
 
 
 def merge_runs(parts: list[str | os.PathLike], path: str | os.PathLike, *,
@@ -273,14 +277,7 @@ def merge_runs(parts: list[str | os.PathLike], path: str | os.PathLike, *,
                 yield from Chunk.from_record_batch(pa.RecordBatch.from_arrays(list(columns.values()), schema=batch.schema))
             offset += last + 1
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
+    with atomic_path(path, suffix=".rrd") as tmp:
         store = LazyChunkStream.from_iter(shifted_chunks()).collect(optimize=OptimizationProfile.LIVE)
         store.write_rrd(tmp, application_id=application_id, recording_id=uuid.uuid4().hex)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    os.replace(tmp, path)
-    return path
+    return Path(path)

@@ -7,11 +7,11 @@ import math
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from lecrop_torchrl.envs.field import Field  # noqa: E402
-from lecrop_torchrl.envs.scenario import Scenario  # noqa: E402
+from lecrop_torchrl.envs.field import Field
+from lecrop_torchrl.envs.scenario import Scenario
 
 
 def plot_field(ax, scenario: Scenario, field: Field, *, lane: int | None = None, direction: int = 1):

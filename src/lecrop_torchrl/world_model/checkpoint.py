@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import os
 import random
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from ..io import torch_save_atomic
 from .agent import TdMpc2Agent
 from .learner import TdMpc2Learner
 
@@ -42,21 +42,6 @@ def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
 
 
-def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save`` to ``path`` via a temp file + ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def save_checkpoint(
     path: str | os.PathLike,
     agent: TdMpc2Agent,
@@ -75,7 +60,7 @@ def save_checkpoint(
         "rng": rng_state(),
         "extra": extra or {},
     }
-    return atomic_torch_save(payload, path)
+    return torch_save_atomic(payload, path)
 
 
 def _diff(expected: Any, found: Any, prefix: str = "") -> list[str]:

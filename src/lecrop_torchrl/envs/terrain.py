@@ -1,0 +1,107 @@
+"""The ground: a height map per scenario (smooth roughness and bumps), its bilinear height, and its render tiles.
+
+One map serves contact (a MuJoCo height field) and rendering (tiles in a fine and a coarse far version, so the
+camera draws only the ground it can see; :class:`~lecrop_torchrl.envs.streaming.TileCuller` picks them).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from lecrop_torchrl.envs.scenario import Scenario
+
+TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
+FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
+FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
+TERRAIN_RESOLUTION = 0.1  # m per height-map cell
+TERRAIN_MARGIN = 5.0  # m of ground beyond the rows on each side
+
+
+def terrain_extent(s: Scenario) -> tuple[float, float, float, float]:
+    """World rectangle (x0, x1, y0, y1) covered by the ground."""
+    return (-TERRAIN_MARGIN, s.row_length + TERRAIN_MARGIN, -TERRAIN_MARGIN,
+            (s.num_rows - 1) * s.row_spacing + TERRAIN_MARGIN)
+
+
+def terrain_heights(s: Scenario) -> np.ndarray:
+    """A height map [ny, nx] for the scenario's terrain (fixed per scenario seed), zeros when flat.
+
+    Computed once per terrain (~0.4 s for a field, which builds it three times per env) and cached; the
+    array returned is read-only.
+    """
+    return _terrain_heights(terrain_extent(s), float(s.terrain["roughness"]), float(s.terrain["bump_height"]),
+                            int(s.seed))
+
+
+def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float], x, y) -> np.ndarray:
+    """Terrain height (m) under world ``(x, y)`` (arrays or floats), bilinear in the height map.
+
+    MuJoCo's height field splits each 10 cm cell into two triangles instead; on this smooth terrain the two
+    surfaces differ by a few millimetres at most.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if not heights.any():
+        return np.zeros(np.broadcast(x, y).shape)
+    x0, _, y0, _ = extent
+    fx, fy = (x - x0) / TERRAIN_RESOLUTION, (y - y0) / TERRAIN_RESOLUTION
+    i = np.clip(np.floor(fy), 0, heights.shape[0] - 2).astype(int)
+    j = np.clip(np.floor(fx), 0, heights.shape[1] - 2).astype(int)
+    ty, tx = np.clip(fy - i, 0, 1), np.clip(fx - j, 0, 1)
+    h = heights
+    return (1 - ty) * ((1 - tx) * h[i, j] + tx * h[i, j + 1]) + ty * ((1 - tx) * h[i + 1, j] + tx * h[i + 1, j + 1])
+
+
+@functools.lru_cache(maxsize=8)
+def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
+    x0, x1, y0, y1 = extent
+    nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
+    ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
+    h = np.zeros((ny, nx))  # flat: stays zeros
+    rng = np.random.default_rng(seed + 7919)
+    if rough > 0:
+        # Smooth noise: white noise blurred with a separable box filter (~0.5 m correlation length).
+        noise = rng.normal(0, 1, (ny, nx))
+        k = np.ones(5) / 5
+        for axis in (0, 1):
+            noise = np.apply_along_axis(lambda v: np.convolve(v, k, mode="same"), axis, noise)
+        h += rough * noise / max(noise.std(), 1e-9)
+    if bump > 0:
+        n_bumps = int((x1 - x0) * (y1 - y0) / 4.0)  # about one bump every 4 m^2
+        gx, gy = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+        for cx, cy, amp, w in zip(rng.uniform(x0, x1, n_bumps), rng.uniform(y0, y1, n_bumps),
+                                  rng.uniform(0.3, 1.0, n_bumps) * bump, rng.uniform(0.1, 0.3, n_bumps),
+                                  strict=True):
+            h += amp * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * w**2))
+    h = h - h.min()
+    h.flags.writeable = False  # shared by every caller of the cache
+    return h
+
+
+def terrain_tiles(shape: tuple[int, int], cells: int = TERRAIN_TILE) -> list[tuple[int, int, int, int]]:
+    """Render tiles of a height map of ``shape`` [ny, nx]: ``(r0, r1, c0, c1)`` sample ranges, inclusive, with
+    neighbouring tiles sharing their border samples so that together they draw the same surface."""
+    ny, nx = shape
+    rows = [(r, min(r + cells, ny - 1)) for r in range(0, ny - 1, cells)]
+    cols = [(c, min(c + cells, nx - 1)) for c in range(0, nx - 1, cells)]
+    return [(r0, r1, c0, c1) for r0, r1 in rows for c0, c1 in cols]
+
+
+def write_terrain(model, heights: np.ndarray, extent: tuple[float, float, float, float]) -> None:
+    """The height map into the contact height field and its render tiles, fine and far (``build_mjcf``
+    declares their sizes only). Samples are 0..1 of the elevation size, which is the map's maximum; MuJoCo's
+    rows run along +y from the field's -y edge, as the map's do. The far version of a tile samples the map
+    (bilinear) on its coarser grid. Called before any render context uploads the height fields."""
+    x0, x1, y0, y1 = extent
+    dx, dy = (x1 - x0) / (heights.shape[1] - 1), (y1 - y0) / (heights.shape[0] - 1)
+    pieces = [heights]
+    for r0, r1, c0, c1 in terrain_tiles(heights.shape):
+        pieces.append(heights[r0:r1 + 1, c0:c1 + 1])
+        gx, gy = np.meshgrid(np.linspace(x0 + c0 * dx, x0 + c1 * dx, FAR_TILE_CELLS + 1),
+                             np.linspace(y0 + r0 * dy, y0 + r1 * dy, FAR_TILE_CELLS + 1))
+        pieces.append(ground_height(heights, extent, gx, gy))
+    if model.nhfield != len(pieces):
+        raise ValueError(f"model has {model.nhfield} height fields, the map makes {len(pieces)}")
+    for adr, piece in zip(model.hfield_adr, pieces, strict=True):
+        model.hfield_data[adr:adr + piece.size] = piece.ravel() / model.hfield_size[0, 2]

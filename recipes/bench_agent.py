@@ -53,7 +53,7 @@ sys.path.insert(0, str(ROOT / "recipes"))
 from lecrop_torchrl.allocator import keep_freed_memory
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, TdMpc2Learner, read_checkpoint
-from lecrop_torchrl.world_model.networks import native_bf16
+from lecrop_torchrl.world_model.layers import native_bf16
 
 DEFAULTS: dict[str, Any] = {
     "threads": 2,

@@ -22,7 +22,7 @@ from torchrl.envs.utils import step_mdp
 from lecrop_torchrl.envs import make_env
 from lecrop_torchrl.paths import AGENT_CHECKPOINT
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
-from lecrop_torchrl.world_model.networks import make_mlp
+from lecrop_torchrl.world_model.layers import make_mlp
 
 
 def collect(env, n: int, max_heading_deg: float, rng: np.random.Generator):

@@ -20,7 +20,7 @@ from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split
 from lecrop_torchrl.perception.metrics import evaluate
 from lecrop_torchrl.perception.training import predict, train
-from lecrop_torchrl.world_model.networks import native_bf16
+from lecrop_torchrl.world_model.layers import native_bf16
 
 
 def use_bf16(setting) -> bool:

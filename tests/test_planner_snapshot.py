@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from lecrop_torchrl.planning import PLAN_KEYS, BatchedTdMpc2Planner
-from lecrop_torchrl.planning.networks import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
+from lecrop_torchrl.planning.snapshot import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
 from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent
 
 torch.set_num_threads(1)

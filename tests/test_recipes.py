@@ -216,7 +216,7 @@ def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():
     sys.path.insert(0, str(ROOT / "recipes"))
     from train_backbone import use_bf16
 
-    from lecrop_torchrl.world_model.networks import native_bf16
+    from lecrop_torchrl.world_model.layers import native_bf16
 
     assert use_bf16("auto") is native_bf16()
     assert use_bf16(True) is True and use_bf16(False) is False

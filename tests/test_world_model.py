@@ -18,7 +18,7 @@ from lecrop_torchrl.world_model import (
     two_hot,
     two_hot_decode,
 )
-from lecrop_torchrl.world_model.networks import FastDropout, FastMish, make_mlp, native_bf16
+from lecrop_torchrl.world_model.layers import FastDropout, FastMish, make_mlp, native_bf16
 
 torch.set_num_threads(1)
 

@@ -44,7 +44,7 @@ class LeCropFollowPolicy:
         checkpoint: an agent checkpoint written by ``recipes/train_agent.py`` (``agent.pt`` or
             ``checkpoint.pt``).
         mode: ``"full"``, ``"h1"`` or ``"prior"``.
-        bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.networks.SnapshotNetworks`).
+        bf16: plan with the bf16 weight snapshot (:class:`~lecrop_torchrl.planning.snapshot.SnapshotNetworks`).
         deterministic: plan without exploration noise (the evaluation setting).
         choice: which elite sequence is executed: ``"mean"`` (the paper's weighted mean of the elites) or
             ``"gumbel"`` (TD-MPC2's draw, what training uses); see :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`.

@@ -19,7 +19,7 @@ extended here because the stock planner falls short for this project:
 * **episodic agents** (``agent.cfg.episodic``): imagined returns stop after the first step the
   termination head predicts as terminal (TD-MPC2's episodic planning; the stock planner has
   no termination model, so it plans through collisions);
-* the network calls run on a **weight snapshot** (:mod:`.networks`: plain functional calls, ``W_z z``
+* the network calls run on a **weight snapshot** (:mod:`.snapshot`: plain functional calls, ``W_z z``
   once per env in the first imagined step); in fp32 (the default) the same function as the modules up to
   float rounding, in bf16 (``bf16=True``) the fast path for CPUs with AMX / AVX512-BF16; scoring and
   refitting stay in fp32; ``fused=False`` calls the modules themselves (the reference);
@@ -47,7 +47,7 @@ from torchrl.modules import TdMpc2Planner
 
 from ..world_model.agent import TdMpc2Agent
 from ..world_model.config import PLANNER_MODES, AgentConfig
-from .networks import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
+from .snapshot import ModuleNetworks, SnapshotNetworks, UnsupportedNetworksError
 
 __all__ = ["CHOICES", "PLAN_KEYS", "BatchedTdMpc2Planner"]
 
@@ -73,7 +73,7 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         mode: ``"full"``, ``"h1"`` or ``"prior"`` (defaults to ``cfg.planner_mode``).
         expose_plan: write the ``("planner", ...)`` keys (turn off inside training
             collection to keep the buffer small).
-        bf16: plan with a bf16 snapshot of the networks (:class:`~.networks.SnapshotNetworks`).
+        bf16: plan with a bf16 snapshot of the networks (:class:`~.snapshot.SnapshotNetworks`).
         fused: ``True``: plan with the fp32 weight snapshot (the same function as the modules up to float
             rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``; on a 2-core Zen 3, 2 threads, 4-10 % faster
             than the modules at batch 1 and 14-23 % at batch 16). ``False``: through the modules themselves,

@@ -28,7 +28,7 @@ from torchrl.modules.models.tdmpc2 import _TdMpc2PolicyPrior
 
 from .config import AgentConfig
 from .ensemble import TwoSampleQEnsemble
-from .networks import ConvHeatmapEncoder, make_mlp
+from .layers import ConvHeatmapEncoder, make_mlp
 
 __all__ = ["POLICY_OUT_KEYS", "TdMpc2Agent"]
 

@@ -24,8 +24,8 @@ from tensordict import TensorDictBase
 from torch.autograd.graph import increment_version
 
 from .agent import TdMpc2Agent
+from .layers import warn_emulated_bf16
 from .loss import EpisodicTdMpc2Loss
-from .networks import warn_emulated_bf16
 
 __all__ = ["NonFiniteLossError", "TdMpc2Learner"]
 

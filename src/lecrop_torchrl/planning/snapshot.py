@@ -10,14 +10,14 @@ with either.
 calls, in fp32 (the planner's default: the same function as the modules up to float rounding; on a 2-core
 Zen 3, 2 threads, a batch-1 `paper` plan 90.9 → 85.6 ms and batch 16 1920 → 1475 ms against the modules,
 session 18) or bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
-:func:`~lecrop_torchrl.world_model.networks.native_bf16`).
+:func:`~lecrop_torchrl.world_model.layers.native_bf16`).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
 run in fp32 behind two casts each, the Q members go through per-call weight casts). The
 snapshot is refreshed only when a parameter has changed (``Tensor._version``; an optimiser step
 or ``load_state_dict`` bumps it), and evaluates the networks with the same layer sequence as
-:func:`~lecrop_torchrl.world_model.networks.make_mlp` (Linear → LayerNorm → Mish, LayerNorm +
+:func:`~lecrop_torchrl.world_model.layers.make_mlp` (Linear → LayerNorm → Mish, LayerNorm +
 SimNorm on latent heads) with:
 
 * matmuls in the snapshot's dtype; LayerNorm, Mish, SimNorm and all decoding in fp32;
@@ -41,8 +41,8 @@ from torch import nn
 from torchrl.modules.models.tdmpc2 import log_std  # the bounded log-std π's TorchRL head uses
 
 from ..world_model.agent import TdMpc2Agent
+from ..world_model.layers import FastMish, warn_emulated_bf16
 from ..world_model.math import SimNorm, two_hot_decode
-from ..world_model.networks import FastMish, warn_emulated_bf16
 
 __all__ = ["ModuleNetworks", "SnapshotNetworks", "UnsupportedNetworksError"]
 
@@ -50,7 +50,7 @@ _MISH = FastMish()
 
 
 class UnsupportedNetworksError(TypeError):
-    """An agent network is not a :func:`~lecrop_torchrl.world_model.networks.make_mlp` stack: no snapshot of it."""
+    """An agent network is not a :func:`~lecrop_torchrl.world_model.layers.make_mlp` stack: no snapshot of it."""
 
 
 class _Mlp:

@@ -2,8 +2,7 @@
 
     python recipes/bench.py section=env out=bench_env.json
 
-Sections live in ``recipes/bench_<section>.py`` with ``run(options) -> dict`` and ``table(dict) -> str``
-(``format_table`` in ``bench_agent``).
+Sections are the modules of ``lecrop_torchrl.bench`` (``measure(options) -> dict``, ``table(dict) -> str``).
 Benchmark alone: a second heavy process on 2 cores slows torch calls 10x or more.
 """
 
@@ -12,21 +11,20 @@ from __future__ import annotations
 import importlib
 import os
 import platform
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-SECTIONS = ("env", "agent", "backbone", "eval")
+from lecrop_torchrl.bench import SECTIONS
+from lecrop_torchrl.bench.common import cpu_name
+from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.provenance import provenance
 
 
 def _machine() -> dict:
-    return {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count(),
+    return {"platform": platform.platform(), "cpu": cpu_name(), "cpus": os.cpu_count(),
             "torch": torch.__version__, "threads": torch.get_num_threads(), "time": time.strftime("%Y-%m-%d %H:%M:%S")}
 
 
@@ -34,21 +32,17 @@ def _machine() -> dict:
 def main(cfg: DictConfig) -> None:
     options = OmegaConf.to_container(cfg, resolve=True)
     names = SECTIONS if cfg.section == "all" else (cfg.section,)
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        raise SystemExit(f"bench: unknown section {unknown[0]!r}; choose from {SECTIONS} or 'all'")
     results = {}
     for name in names:
-        if name not in SECTIONS:
-            raise SystemExit(f"unknown section {name!r}; choose from {SECTIONS} or 'all'")
-        try:
-            module = importlib.import_module(f"bench_{name}")
-        except ModuleNotFoundError as err:
-            raise SystemExit(f"section {name!r} is not available yet ({err})") from None
-        results[name] = module.run(options)
-        table = getattr(module, "table", None) or module.format_table
-        print(table(results[name]))
+        module = importlib.import_module(f"lecrop_torchrl.bench.{name}")
+        results[name] = module.measure(options)
+        print(module.table(results[name]))
     results["machine"] = _machine()
+    results["provenance"] = provenance(options)
     if cfg.out:
-        from lecrop_torchrl.io import write_json_atomic
-
         write_json_atomic(results, cfg.out)
         print(f"wrote {cfg.out}")
 

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
-from provenance import git_commit
 
 from lecrop_torchrl.envs import load_scenario
 from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, cached_commits, jobs_for, run_jobs
 from lecrop_torchrl.evaluation.report import write_outputs
+from lecrop_torchrl.paths import ROOT
+from lecrop_torchrl.provenance import git_commit
 
-ROOT = Path(__file__).resolve().parents[1]
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
 
 
@@ -42,7 +42,7 @@ def run_cache(cache: Path, *, resume: bool) -> Path:
     return cache
 
 
-def evaluate(cfg: DictConfig) -> dict:
+def run_experiments(cfg: DictConfig) -> dict:
     experiments = EXPANDS.get(cfg.experiment, (cfg.experiment,))
     for e in experiments:
         if e not in EXPERIMENTS:
@@ -77,7 +77,7 @@ def evaluate(cfg: DictConfig) -> dict:
 
 @hydra.main(config_path="config", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    evaluate(cfg)
+    run_experiments(cfg)
 
 
 if __name__ == "__main__":

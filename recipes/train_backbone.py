@@ -14,23 +14,13 @@ from pathlib import Path
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
-from provenance import git_commit
 
+from lecrop_torchrl.cpu import native_bf16
 from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split
-from lecrop_torchrl.perception.metrics import evaluate
-from lecrop_torchrl.perception.training import predict, train
-from lecrop_torchrl.world_model.layers import native_bf16
-
-
-def use_bf16(setting) -> bool:
-    """``bf16`` of the config: ``true`` / ``false``, or ``auto``: only where the CPU multiplies bf16 natively
-    (emulated bf16 autocast made a training step ~1.8x slower than fp32 on an AVX-512 Skylake: 4.2 vs 2.3 s)."""
-    if setting == "auto":
-        return native_bf16()
-    if isinstance(setting, bool):
-        return setting
-    raise ValueError(f"bf16={setting!r}: expected true, false or auto")
+from lecrop_torchrl.perception.metrics import heatmap_metrics
+from lecrop_torchrl.perception.training import predict, train, use_bf16
+from lecrop_torchrl.provenance import git_commit
 
 
 def print_metrics(metrics: dict) -> None:
@@ -62,7 +52,7 @@ def main(cfg: DictConfig) -> None:
                     weight_decay=cfg.weight_decay, sigma=cfg.sigma, bf16=bf16, seed=cfg.seed,
                     log=lambda e, loss: print(f"epoch {e}: loss {loss:.4f}"))
     train_s = time.time() - t0
-    metrics = evaluate(predict(model, heldout["images"], bf16=False), heldout)
+    metrics = heatmap_metrics(predict(model, heldout["images"], bf16=False), heldout)
     print_metrics(metrics)
     manifest = {
         "config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(),

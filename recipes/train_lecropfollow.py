@@ -2,9 +2,9 @@
 
     python recipes/train_lecropfollow.py [seed=1] [ship_to=null]
 
-Runs ``recipes/train_agent.py``'s loop twice on ``recipes/config/lecropfollow.yaml`` (the cylinder world
+Runs the training loop (:mod:`lecrop_torchrl.training.loop`) twice on ``recipes/config/lecropfollow.yaml`` (the cylinder world
 only): phase 1 on analytic heatmaps, phase 2 resumed on the frozen backbone's heatmaps with
-``keep_best=true``; then ``recipes/ship_agent.py`` writes ``phase 2``'s best weights and the manifest to
+``keep_best=true``; then :func:`~lecrop_torchrl.training.shipping.ship_agent` writes ``phase 2``'s best weights and the manifest to
 ``ship_to``. Why two phases: in our runs the agent drove whole 500-step training episodes after 400 steps
 on analytic heatmaps (eval return 198 +- 8) but not after 3-5 k steps trained on the backbone from scratch
 (25-40); see ``docs/lecropfollow.md``.
@@ -17,12 +17,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
-from ship_agent import ship
-from train_agent import run
+
+from lecrop_torchrl.training import train_agent
+from lecrop_torchrl.training.shipping import ship_agent
 
 CONFIG = Path(__file__).resolve().parent / "config"
 
@@ -35,17 +34,17 @@ def _phase(overrides: list[str]) -> dict:
 def train_lecropfollow(cfg: DictConfig) -> dict:
     common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
     t0 = time.time()
-    phase1 = run(_phase(common + list(cfg.pretrain)))
+    phase1 = train_agent(_phase(common + list(cfg.pretrain)))
     # carry_buffer: phase 2 goes on filling phase 1's buffer in memory (analytic transitions beside the
     # backbone ones) instead of starting empty; a checkpoint of it would take 4 GB, so it never goes to disk.
     # Without it phase 1's buffer is freed here, before phase 2 allocates its own.
     carried = phase1["buffer"] if cfg.get("carry_buffer", False) else None
     del phase1
     ckpt = Path(cfg.out) / "checkpoint.pt"
-    summary = run(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]), buffer=carried)
+    summary = train_agent(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]), buffer=carried)
     out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}
     if cfg.ship_to:
-        manifest = ship(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")
+        manifest = ship_agent(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")
         out["shipped"] = {k: manifest[k] for k in ("weights", "env_steps", "wall_clock_s", "commit")}
     print(json.dumps(out, indent=1))
     return out

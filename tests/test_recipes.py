@@ -173,22 +173,18 @@ def test_diagnose_agent_prints_value_against_return_and_the_probe():
 
 
 def test_steering_law_recovers_a_known_feedback_law():
-    import importlib.util
+    from lecrop_torchrl.evaluation.diagnostics import steering_law
 
-    spec = importlib.util.spec_from_file_location("diagnose_agent", ROOT / "recipes" / "diagnose_agent.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     rng = np.random.default_rng(0)
     rows = [{"seen_heading": h, "seen_offset": o, "omega_cmd": -2.0 * h - 0.5 * o + 0.1}
             for h, o in rng.normal(0, [0.2, 0.1], size=(50, 2))]
-    k_h, k_o, b, r2 = mod.steering_law(rows)
+    k_h, k_o, b, r2 = steering_law(rows)
     assert (k_h, k_o, b) == pytest.approx((-2.0, -0.5, 0.1)) and r2 == pytest.approx(1.0)
 
 
 def test_recovery_readings_recover_a_known_reading():
     """A geometry that reads offset = -1.2 m/rad x heading without near rows and the true pose with them is fitted back."""
-    sys.path.insert(0, str(ROOT / "recipes"))
-    from probe_recovery import readings
+    from lecrop_torchrl.evaluation.recovery import readings
 
     rng = np.random.default_rng(0)
     trace = []
@@ -213,10 +209,8 @@ def test_probe_termination_scores_the_agent_head_and_a_fresh_one():
 
 
 def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():
-    sys.path.insert(0, str(ROOT / "recipes"))
-    from train_backbone import use_bf16
-
-    from lecrop_torchrl.world_model.layers import native_bf16
+    from lecrop_torchrl.cpu import native_bf16
+    from lecrop_torchrl.perception.training import use_bf16
 
     assert use_bf16("auto") is native_bf16()
     assert use_bf16(True) is True and use_bf16(False) is False
@@ -226,9 +220,9 @@ def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():
 
 def test_bench_counts_matrix_product_flops():
     """The agent bench's FLOP floor counts what a layer's forward and backward multiply (2·B·I·O each product)."""
-    sys.path.insert(0, str(ROOT / "recipes"))
     import torch
-    from bench_agent import matmul_flops
+
+    from lecrop_torchrl.bench.agent import matmul_flops
 
     layer, x = torch.nn.Linear(16, 4), torch.randn(8, 16, requires_grad=True)
     assert matmul_flops(lambda: layer(x)) == 2 * 8 * 16 * 4

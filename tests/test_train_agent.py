@@ -1,10 +1,8 @@
-"""train_agent recipe end to end on a trivial toy task: learning, kill/resume, NaN guard, bad checkpoints."""
+"""The agent's training loop end to end on a trivial toy task: learning, kill/resume, NaN guard, bad checkpoints."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,23 +12,14 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
+from lecrop_torchrl.planning import BatchedTdMpc2Planner
+from lecrop_torchrl.training import TrainingDiverged, episode_returns, train_agent
+from lecrop_torchrl.training.envs import eval_env_factory
+from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
+from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint
+
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_recipe():
-    sys.path.insert(0, str(ROOT / "recipes"))
-    spec = importlib.util.spec_from_file_location("train_agent", ROOT / "recipes" / "train_agent.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-train_agent = _load_recipe()
-from agent_utils import DriftingSeedEnv, evaluate  # (recipes/ is on sys.path now)
-
-from lecrop_torchrl.planning import BatchedTdMpc2Planner
-from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint
 
 
 class Toy1D(EnvBase):
@@ -91,13 +80,13 @@ def random_return(n=8):
 
     env = SerialEnv(n, [lambda i=i: toy_factory()(100 + i) for i in range(n)])
     policy = lambda td: td.set("action", env.action_spec.rand())  # noqa: E731
-    return sum(evaluate(env, policy, max_steps=40)) / n
+    return sum(episode_returns(env, policy, max_steps=40)) / n
 
 
 @pytest.mark.slow
 def test_a_few_hundred_steps_beat_random_on_a_trivial_task(tmp_path):
     torch.manual_seed(0)
-    summary = train_agent.run(config(tmp_path, steps=400, eval_every=400, eval_episodes=8), make_env=toy_factory())
+    summary = train_agent(config(tmp_path, steps=400, eval_every=400, eval_episodes=8), make_env=toy_factory())
     learned = summary["evals"][-1]["return_mean"]
     rand = random_return()
     assert learned > rand + 5.0, (learned, rand)
@@ -107,11 +96,11 @@ def test_a_few_hundred_steps_beat_random_on_a_trivial_task(tmp_path):
 
 def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
     k, extra = 130, 4
-    full = train_agent.run(config(tmp_path / "a", steps=k + extra, checkpoint_every=k), make_env=toy_factory())
-    first = train_agent.run(config(tmp_path / "b", steps=k, stop_before_update=True), make_env=toy_factory())
+    full = train_agent(config(tmp_path / "a", steps=k + extra, checkpoint_every=k), make_env=toy_factory())
+    first = train_agent(config(tmp_path / "b", steps=k, stop_before_update=True), make_env=toy_factory())
     assert first["counters"]["agent_step"] == k
     ck = first["checkpoint"]
-    resumed = train_agent.run(config(tmp_path / "b", steps=k + extra, resume=ck), make_env=toy_factory())
+    resumed = train_agent(config(tmp_path / "b", steps=k + extra, resume=ck), make_env=toy_factory())
     assert resumed["counters"]["agent_step"] == k + extra
     assert resumed["counters"]["updates"] == full["counters"]["updates"]
     ref = [h for h in full["history"] if h["agent_step"] == k]
@@ -121,12 +110,12 @@ def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
 
 def test_a_buffer_handed_to_a_resumed_run_keeps_its_transitions_and_updates_at_once(tmp_path):
     """train_lecropfollow's carry_buffer: phase 2 resumes without a saved buffer but goes on filling phase 1's."""
-    first = train_agent.run(config(tmp_path / "first", steps=130, save_buffer=False), make_env=toy_factory())
+    first = train_agent(config(tmp_path / "first", steps=130, save_buffer=False), make_env=toy_factory())
     stored = len(first["buffer"])
     assert stored >= 120  # three whole 40-step episodes (the fourth is still in the episode writer)
     cfg = lambda name: config(tmp_path / name, steps=140, save_buffer=False, resume=first["checkpoint"])  # noqa: E731
-    empty = train_agent.run(cfg("empty"), make_env=toy_factory())
-    carried = train_agent.run(cfg("carried"), make_env=toy_factory(), buffer=first["buffer"])
+    empty = train_agent(cfg("empty"), make_env=toy_factory())
+    carried = train_agent(cfg("carried"), make_env=toy_factory(), buffer=first["buffer"])
     assert carried["buffer"] is first["buffer"] and len(carried["buffer"]) >= stored
     # the checkpoint (taken before step 130's update) holds one update fewer than the first run made; the
     # empty buffer then waits for a finished episode (none in 10 steps), the carried one redoes step 130's
@@ -138,8 +127,8 @@ def test_a_buffer_handed_to_a_resumed_run_keeps_its_transitions_and_updates_at_o
 
 def test_nan_loss_stops_with_a_clear_message_and_keeps_the_last_good_checkpoint(tmp_path):
     cfg = config(tmp_path, steps=400, checkpoint_every=120)
-    with pytest.raises(train_agent.TrainingDiverged, match="non-finite .*Last good checkpoint: .*checkpoint.pt"):
-        train_agent.run(cfg, make_env=toy_factory(nan_after=150))
+    with pytest.raises(TrainingDiverged, match="non-finite .*Last good checkpoint: .*checkpoint.pt"):
+        train_agent(cfg, make_env=toy_factory(nan_after=150))
     agent = TdMpc2Agent(AgentConfig.from_dict(cfg["agent"]), 2, 1)
     payload = load_checkpoint(Path(cfg["out"]) / "checkpoint.pt", agent)
     assert payload["counters"]["agent_step"] == 120
@@ -147,15 +136,15 @@ def test_nan_loss_stops_with_a_clear_message_and_keeps_the_last_good_checkpoint(
 
 
 def test_resume_from_corrupt_or_mismatched_checkpoint_fails_clearly(tmp_path):
-    run = train_agent.run(config(tmp_path / "a", steps=110, stop_before_update=True), make_env=toy_factory())
+    run = train_agent(config(tmp_path / "a", steps=110, stop_before_update=True), make_env=toy_factory())
     bad = tmp_path / "bad.pt"
     bad.write_bytes(Path(run["checkpoint"]).read_bytes()[:1000])
     with pytest.raises(CheckpointError, match="corrupt"):
-        train_agent.run(config(tmp_path / "b", resume=str(bad)), make_env=toy_factory())
+        train_agent(config(tmp_path / "b", resume=str(bad)), make_env=toy_factory())
     cfg = config(tmp_path / "c", resume=run["checkpoint"])
     cfg["agent"]["latent_dim"] = 16
     with pytest.raises(CheckpointError, match="latent_dim"):
-        train_agent.run(cfg, make_env=toy_factory())
+        train_agent(cfg, make_env=toy_factory())
 
 
 def test_planner_primer_and_collector_carry_warm_start(tmp_path):
@@ -193,7 +182,7 @@ def test_drifting_seed_actions_hold_a_bias_per_episode_and_reach_the_collector()
     from torchrl.collectors import Collector
 
     torch.manual_seed(0)
-    env = DriftingSeedEnv(Toy1D(0), InitTracker(), drift=1.0, noise=0.05)
+    env = BiasedRandomActionEnv(Toy1D(0), InitTracker(), drift=1.0, noise=0.05)
     col = Collector(env, None, frames_per_batch=120, total_frames=120, init_random_frames=120)
     data = next(iter(col))
     col.shutdown()
@@ -202,7 +191,7 @@ def test_drifting_seed_actions_hold_a_bias_per_episode_and_reach_the_collector()
     assert (a.std(1) < 0.1).all()  # steady within an episode (noise 0.05 of the half range)
     assert (a.mean(1)[1:] - a.mean(1)[:-1]).abs().min() > 0.1  # a fresh bias per episode (this seed)
     with pytest.raises(ValueError, match="seed_drift"):
-        DriftingSeedEnv(Toy1D(0), drift=0.0)
+        BiasedRandomActionEnv(Toy1D(0), drift=0.0)
 
 
 def test_hydra_config_composes_for_both_envs():
@@ -218,7 +207,6 @@ def test_hydra_config_composes_for_both_envs():
 
 def test_eval_overrides_change_only_the_evaluation_world():
     """``eval_overrides`` builds the evaluation env from the training scenario with those fields replaced."""
-    from agent_utils import eval_env_factory
 
     train = lambda seed: None  # noqa: E731 - the training factory is returned as it is without overrides
     cfg = {"env": {"name": "crop_row", "scenario": "tasks/train_cylinders.yaml", "perception": "analytic",
@@ -237,6 +225,6 @@ def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
     """TD-MPC2 and TorchRL count env.step calls; the action repeat only scales the simulator steps."""
     cfg = config(tmp_path, steps=120, eval_every=60, stop_before_update=True)
     cfg["env"]["action_repeat"] = 2
-    summary = train_agent.run(cfg, make_env=toy_factory())
+    summary = train_agent(cfg, make_env=toy_factory())
     assert summary["counters"]["agent_step"] == 120 and summary["counters"]["sim_step"] == 240
     assert [(e["step"], e["sim_step"]) for e in summary["evals"]] == [(60, 120)]

@@ -6,6 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from lecrop_torchrl.cpu import native_bf16
 from lecrop_torchrl.world_model import (
     AgentConfig,
     CheckpointError,
@@ -18,7 +19,7 @@ from lecrop_torchrl.world_model import (
     two_hot,
     two_hot_decode,
 )
-from lecrop_torchrl.world_model.layers import FastDropout, FastMish, make_mlp, native_bf16
+from lecrop_torchrl.world_model.layers import FastDropout, FastMish, make_mlp
 
 torch.set_num_threads(1)
 

@@ -23,7 +23,7 @@ utd: 1                      # updates per agent step after seeding
 seed_drift: 0.0             # 0: uniform random seed actions (TorchRL's); > 0: a per-episode action bias
                             # ~ U(+-seed_drift) (fraction of the half range) plus N(0, 0.3) noise
 pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)
-fast: false                 # bf16: the planner's bf16 weight snapshot, the update under bf16 autocast (for CPUs with AMX /
+bf16: false                 # the planner's bf16 weight snapshot, the update under bf16 autocast (for CPUs with AMX /
                             # AVX512-BF16; warns where bf16 is emulated, which is slower than fp32)
 threads: 1                  # torch threads
 keep_freed_memory: true     # glibc keeps freed heap memory (lecrop_torchrl.allocator): an update on 13442-float heatmap

@@ -13,3 +13,5 @@ CHECKPOINTS_DIR = ROOT / "checkpoints"
 BACKBONE_DIR = CHECKPOINTS_DIR / "rowfollownet"
 #: The shipped LeCropFollow agent.
 AGENT_CHECKPOINT = CHECKPOINTS_DIR / "lecropfollow" / "agent.pt"
+#: The agent configurations the recipes compose (``recipes/config/agent/<name>.yaml``); the benchmarks time them.
+AGENT_CONFIGS = ROOT / "recipes" / "config" / "agent"

@@ -1,4 +1,4 @@
-# Grid for `python -m lecrop_torchrl.baselines.tune method=cfpp grid=recipes/config/baselines/tune_cfpp.yaml`
+# Grid for `python recipes/tune_baseline.py method=cfpp`
 # (field_flowering, 3 short runs per combination; see docs/baselines.md).
 reference.smoothing: [0.0, 0.5, 0.75]
 controller.weights:

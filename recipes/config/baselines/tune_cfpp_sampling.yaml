@@ -1,4 +1,4 @@
-# Grid for `python -m lecrop_torchrl.baselines.tune method=cfpp_sampling grid=recipes/config/baselines/tune_cfpp_sampling.yaml`
+# Grid for `python recipes/tune_baseline.py method=cfpp_sampling`
 reference.smoothing: [0.0, 0.5, 0.75]
 controller.weights:
   - {q_y: 20.0, q_psi: 4.0, r_w: 0.2, r_dw: 2.0, q_v: 10.0, terminal: 5.0}

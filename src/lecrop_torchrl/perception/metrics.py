@@ -39,7 +39,7 @@ def _stats(x: np.ndarray) -> dict:
     return {"median": round(float(np.median(x)), 4), "p90": round(float(np.percentile(x, 90)), 4), "n": int(len(x))}
 
 
-def evaluate(heatmaps: np.ndarray, data: dict) -> dict:
+def heatmap_metrics(heatmaps: np.ndarray, data: dict) -> dict:
     """Metrics by stage and condition (full, gap, occlusion) for heatmaps [N,3,56,80] of ``data`` (a split
     from :func:`~lecrop_torchrl.perception.dataset.load_split`)."""
     err = keypoint_errors(heatmaps, data["keypoints"])

@@ -10,11 +10,22 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from lecrop_torchrl.cpu import native_bf16
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE, IMAGE_TO_HEATMAP
 from lecrop_torchrl.perception.backbone import RowFollowNet
 
 _V = torch.arange(HEATMAP_SHAPE[1]) + 0.5
 _U = torch.arange(HEATMAP_SHAPE[2]) + 0.5
+
+
+def use_bf16(setting) -> bool:
+    """``bf16`` of the config: ``true`` / ``false``, or ``auto``: only where the CPU multiplies bf16 natively
+    (emulated bf16 autocast made a training step ~1.8x slower than fp32 on an AVX-512 Skylake: 4.2 vs 2.3 s)."""
+    if setting == "auto":
+        return native_bf16()
+    if isinstance(setting, bool):
+        return setting
+    raise ValueError(f"bf16={setting!r}: expected true, false or auto")
 
 
 def target_heatmaps(keypoints: torch.Tensor, sigma: float) -> torch.Tensor:

@@ -10,7 +10,7 @@ with either.
 calls, in fp32 (the planner's default: the same function as the modules up to float rounding; on a 2-core
 Zen 3, 2 threads, a batch-1 `paper` plan 90.9 → 85.6 ms and batch 16 1920 → 1475 ms against the modules,
 session 18) or bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
-:func:`~lecrop_torchrl.world_model.layers.native_bf16`).
+:func:`~lecrop_torchrl.cpu.native_bf16`).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
 planner's sizes (profiled on the ``paper`` config: ~600 dtype casts per plan, the LayerNorms
@@ -40,8 +40,9 @@ import torch.nn.functional as F
 from torch import nn
 from torchrl.modules.models.tdmpc2 import log_std  # the bounded log-std π's TorchRL head uses
 
+from ..cpu import warn_emulated_bf16
 from ..world_model.agent import TdMpc2Agent
-from ..world_model.layers import FastMish, warn_emulated_bf16
+from ..world_model.layers import FastMish
 from ..world_model.math import SimNorm, two_hot_decode
 
 __all__ = ["ModuleNetworks", "SnapshotNetworks", "UnsupportedNetworksError"]

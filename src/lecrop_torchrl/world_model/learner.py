@@ -23,8 +23,8 @@ import torch
 from tensordict import TensorDictBase
 from torch.autograd.graph import increment_version
 
+from ..cpu import warn_emulated_bf16
 from .agent import TdMpc2Agent
-from .layers import warn_emulated_bf16
 from .loss import EpisodicTdMpc2Loss
 
 __all__ = ["NonFiniteLossError", "TdMpc2Learner"]

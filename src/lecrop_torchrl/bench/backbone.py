@@ -25,7 +25,7 @@ def _ms_per_frame(model, x, bf16: bool, repeats: int) -> float:
     return statistics.median(times)
 
 
-def run(options: dict) -> dict:
+def measure(options: dict) -> dict:
     torch.set_num_threads(int(options.get("threads", 2)))
     repeats = int(options.get("repeats", 5))
     weights = BACKBONE_DIR / "model.pt"

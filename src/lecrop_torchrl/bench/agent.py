@@ -1,13 +1,12 @@
 """Agent speed bench: our batched planner / learner vs TorchRL's stock TD-MPC2 parts, same config, one run.
 
-``run(options) -> dict`` is what ``recipes/bench.py section=agent`` calls; ``python
-recipes/bench_agent.py [key=value ...]`` runs it alone (prints a table, writes ``out=`` JSON).
+``measure(options) -> dict`` is what ``recipes/bench.py section=agent`` calls (``out=`` writes the JSON).
 
 Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` torch threads):
 * ``plan_b1`` / ``plan_b16``: one planner call for 1 / 16 envs, ``paper`` config, observation
   13442, action 2 — ours fp32 (the planner's default, its fp32 weight snapshot), ours fp32 through the
   modules themselves (``fused=False``, the reference), ours bf16 (the bf16 weight snapshot,
-  ``planning/networks.py``), stock ``TdMpc2Planner`` (which loops over envs in Python) on stock
+  ``planning/snapshot.py``), stock ``TdMpc2Planner`` (which loops over envs in Python) on stock
   components built by TorchRL's own TD-MPC2 factories;
 * ``update``: one full update (model + actor + EMA), batch 256, H=3 — ours (fp32, bf16 autocast) vs stock
   ``TdMpc2Loss`` with the same optimiser steps;
@@ -26,12 +25,9 @@ Figures (all in ms, median of ``reps`` timed calls after warm-up, ``threads`` to
 
 from __future__ import annotations
 
-import json
 import platform
 import statistics
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -47,13 +43,13 @@ from torchrl.trainers.algorithms.configs.modules import (
     _make_tdmpc2_world_model,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "recipes"))
-
 from lecrop_torchrl.allocator import keep_freed_memory
+from lecrop_torchrl.bench.common import cpu_name, median_ms
+from lecrop_torchrl.cpu import native_bf16
+from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.paths import AGENT_CONFIGS
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, TdMpc2Learner, read_checkpoint
-from lecrop_torchrl.world_model.layers import native_bf16
 
 DEFAULTS: dict[str, Any] = {
     "threads": 2,
@@ -73,19 +69,7 @@ DEFAULTS: dict[str, Any] = {
 def _agent_cfg(name: str) -> AgentConfig:
     import yaml
 
-    return AgentConfig.from_dict(yaml.safe_load((ROOT / f"recipes/config/agent/{name}.yaml").read_text()))
-
-
-def median_ms(fn, reps: int, warmup: int = 2) -> float:
-    """Median ms per call of ``fn`` over ``reps`` calls, after ``warmup`` untimed ones."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+    return AgentConfig.from_dict(yaml.safe_load((AGENT_CONFIGS / f"{name}.yaml").read_text()))
 
 
 class _FlopCount(TorchDispatchMode):
@@ -287,7 +271,7 @@ def _imagined_return_gap(reference: BatchedTdMpc2Planner, other: BatchedTdMpc2Pl
     return ((values[1] - values[0]).abs().max() / values[0].abs().max()).item()
 
 
-def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
+def measure(options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Measure and return the figures (see module docstring)."""
     opts = {**DEFAULTS, **(options or {})}
     torch.set_num_threads(int(opts["threads"]))
@@ -336,7 +320,7 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
                 _add_floor(r, r["gflop"] * 1e9, rate, r.get("goal_ms"))
     figures["equivalence"] = equivalence(opts)
     figures["machine"] = {
-        "cpu": _cpu_name(),
+        "cpu": cpu_name(),
         "native_bf16": native_bf16(),  # AMX / AVX512-BF16: without, bf16 matmuls are emulated (slower)
         "keep_freed_memory": kept,
         "gemm_gflops": rate,  # fp32, the fastest 1024³ product (start or end of the run), torch_threads threads
@@ -348,19 +332,8 @@ def run(options: dict[str, Any] | None = None) -> dict[str, Any]:
         "params_ours": ours.num_parameters(),
     }
     if opts.get("out"):
-        Path(opts["out"]).parent.mkdir(parents=True, exist_ok=True)
-        Path(opts["out"]).write_text(json.dumps(figures, indent=1))
+        write_json_atomic(figures, opts["out"], indent=1)
     return figures
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 def _floor_cells(r: dict[str, Any]) -> str:
@@ -368,7 +341,7 @@ def _floor_cells(r: dict[str, Any]) -> str:
     return f"{r['gflop']:>8.2f}{r['floor_ms']:>10.1f}{goal:>7}"
 
 
-def format_table(fig: dict[str, Any]) -> str:
+def table(fig: dict[str, Any]) -> str:
     lines = [f"machine: {fig['machine']}", "",
              f"{'figure':<22}{'ours fp32':>12}{'fp32 mod.':>12}{'ours bf16':>12}{'stock':>12}{'x fp32':>9}{'x bf16':>9}"
              f"{'GFLOP':>8}{'floor':>10}{'goal':>7}"]
@@ -390,18 +363,3 @@ def format_table(fig: dict[str, Any]) -> str:
                  f"{e['action_mean_abs_diff_fp32_reseeded']:.4f} -> {'PASS' if e['passed'] else 'FAIL'} ({e['source']}); "
                  f"bf16 vs the re-seeded fp32: {e['action_mean_abs_diff_bf16_vs_fp32_reseeded']:.4f}")
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> None:
-    opts: dict[str, Any] = {}
-    for arg in argv if argv is not None else sys.argv[1:]:
-        key, _, value = arg.partition("=")
-        if key not in DEFAULTS:
-            raise SystemExit(f"bench_agent: unknown option {key!r}; known: {sorted(DEFAULTS)}")
-        opts[key] = value if key in ("checkpoint", "out") else int(value)
-    fig = run(opts)
-    print(format_table(fig))
-
-
-if __name__ == "__main__":
-    main()

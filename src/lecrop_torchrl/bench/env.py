@@ -31,7 +31,7 @@ def _steps_per_s(env, steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def run(options: dict) -> dict:
+def measure(options: dict) -> dict:
     scenario = options.get("scenario", "tasks/train_cylinders.yaml")
     steps, repeats = int(options.get("steps", 400)), int(options.get("repeats", 3))
     torch.set_num_threads(int(options.get("threads", 1)))

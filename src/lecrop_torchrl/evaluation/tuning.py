@@ -1,6 +1,4 @@
-"""Grid tuning of a baseline on short runs of a tuning scenario (never the gap row).
-
-    python -m lecrop_torchrl.baselines.tune method=cfpp grid=<yaml> [runs=3 row_length=25 out=<json>]
+"""Grid tuning of a baseline on short runs of a tuning scenario (never the gap row): ``recipes/tune_baseline.py``.
 
 The grid file maps option paths (``reference.smoothing``, ``controller.weights``...) to lists of values;
 every combination is driven for ``runs`` runs of the scenario (lanes cycling through ``start.lane``,
@@ -13,17 +11,17 @@ from __future__ import annotations
 
 import itertools
 import json
-import sys
 import time
+from pathlib import Path
 
 import numpy as np
-import torch
 import yaml
 
 from lecrop_torchrl.envs import load_scenario, make_env
 from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
 from lecrop_torchrl.evaluation.methods import make_policy
 from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.provenance import provenance
 
 
 def _nest(path: str, value):
@@ -39,7 +37,8 @@ def _deep_update(a: dict, b: dict) -> dict:
     return a
 
 
-def evaluate(method: str, options: dict, scenario: str, runs: int, row_length: float, seed0: int = 100) -> dict:
+def score_options(method: str, options: dict, scenario: str, runs: int, row_length: float, seed0: int = 100) -> dict:
+    """Collisions per run and RMS true lateral offset of ``method`` with ``options`` on ``runs`` short runs."""
     sc = load_scenario(scenario)
     policy, spec = make_policy(method, **options)
     perception = spec.perception
@@ -56,16 +55,17 @@ def evaluate(method: str, options: dict, scenario: str, runs: int, row_length: f
     return {"collisions": col, "total_collisions": int(sum(col)), "rms_offset": float(np.sqrt(sum(sq) / max(n, 1)))}
 
 
-def main(argv: list[str]) -> None:
-    torch.set_num_threads(1)
-    args = dict(a.split("=", 1) for a in argv)
-    method, grid_file = args["method"], args["grid"]
-    scenario = args.get("scenario", "tasks/field_flowering.yaml")
-    if "gap_row" in scenario:
-        raise ValueError("baselines are never tuned on the gap row")
-    runs, row_length = int(args.get("runs", 3)), float(args.get("row_length", 25))
-    with open(grid_file) as f:
-        grid = yaml.safe_load(f)
+def tune_grid(method: str, grid_file: str | Path, *, scenario: str = "tasks/field_flowering.yaml", runs: int = 3,
+              row_length: float = 25.0, out: str | Path | None = None) -> dict:
+    """Drive every combination of ``grid_file``'s values; returns (and writes to ``out``) the ranked table."""
+    if "gap_row" in str(scenario):
+        raise ValueError(f"scenario={scenario}: baselines are never tuned on the gap row")
+    grid_file = Path(grid_file)
+    if not grid_file.is_file():
+        raise FileNotFoundError(f"grid={grid_file}: no such grid file")
+    grid = yaml.safe_load(grid_file.read_text())
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        raise ValueError(f"grid={grid_file}: expected a mapping of option paths to non-empty lists of values")
     keys = list(grid)
     table = []
     for values in itertools.product(*(grid[k] for k in keys)):
@@ -73,17 +73,13 @@ def main(argv: list[str]) -> None:
         for k, v in zip(keys, values, strict=True):
             _deep_update(opts, _nest(k, v))
         t0 = time.time()
-        res = evaluate(method, opts, scenario, runs, row_length)
+        res = score_options(method, opts, scenario, runs, row_length)
         res.update(options=dict(zip(keys, values, strict=True)), wall_s=round(time.time() - t0, 1))
         table.append(res)
         print(json.dumps(res), flush=True)
     table.sort(key=lambda r: (r["total_collisions"], r["rms_offset"]))
-    out = args.get("out", f"outputs/tune_{method}.json")
-    write_json_atomic({"method": method, "scenario": scenario, "runs": runs, "row_length": row_length,
-                       "ranked": table}, out)
-    print("best:", json.dumps(table[0]["options"]), "->", table[0]["total_collisions"], "collisions,",
-          f"rms offset {table[0]['rms_offset']:.3f} m; wrote {out}")
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])
+    result = {"method": method, "scenario": str(scenario), "runs": runs, "row_length": row_length, "ranked": table,
+              "provenance": provenance({"method": method, "grid": str(grid_file), "grid_values": grid})}
+    if out is not None:
+        write_json_atomic(result, out)
+    return result

@@ -19,14 +19,11 @@ import os
 import statistics
 import time
 from collections.abc import Callable
-from pathlib import Path
-
-os.environ.setdefault("LP_NUM_THREADS", "1")
 
 import torch
-from bench_agent import median_ms
 
-ROOT = Path(__file__).resolve().parents[1]
+from lecrop_torchrl.bench.common import median_ms
+from lecrop_torchrl.paths import ROOT
 
 
 def _alternating_ms(fns: dict[str, Callable[[], object]], calls: int) -> dict[str, float]:
@@ -62,7 +59,9 @@ def _steps_ms(method: str, steps: int, repeats: int) -> float:
     return round(statistics.median(per_step), 1)
 
 
-def run(options: dict) -> dict:
+def measure(options: dict) -> dict:
+    # Mesa's llvmpipe reads its thread count when the first GL context is made (evaluate.py's workers run at one)
+    os.environ.setdefault("LP_NUM_THREADS", "1")
     from tensordict import TensorDict
 
     from lecrop_torchrl.envs import load_scenario, make_env

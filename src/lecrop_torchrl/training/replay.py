@@ -1,0 +1,73 @@
+"""The replay buffer of whole episodes and the writer that fills it only with finished ones."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+
+#: Keys stored in the replay buffer (what ``TdMpc2Loss`` and the slice sampler need).
+BUFFER_KEYS = [
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "terminated"),
+    ("next", "done"),
+]
+
+
+def make_buffer(
+    capacity: int, horizon: int, batch_size: int, *, storage: str = "memory", scratch_dir: str | None = None
+) -> TensorDictReplayBuffer:
+    """Replay of whole episodes; samples ``[batch_size, horizon]`` sub-trajectories.
+
+    ``horizon`` transitions carry ``horizon + 1`` observations (``observation`` and
+    ``("next", "observation")``), i.e. the H+1-long slices TD-MPC2 trains on. The storage is
+    allocated for ``capacity`` transitions at the first write: with the 13442-float crop-row
+    observation that is ~107 kB per transition (10.7 GB per 1e5), so ``storage="memmap"``
+    (files under ``scratch_dir``) or a smaller ``agent.buffer_size`` is needed there.
+    """
+    if storage == "memory":
+        store = LazyTensorStorage(capacity)
+    elif storage == "memmap":
+        store = LazyMemmapStorage(capacity, scratch_dir=scratch_dir)
+    else:
+        raise ValueError(f"buffer_storage={storage!r}: expected 'memory' or 'memmap'")
+    return TensorDictReplayBuffer(
+        storage=store,
+        sampler=SliceSampler(
+            slice_len=horizon,
+            end_key=("next", "done"),
+            strict_length=True,
+            output_layout="batch_time",
+            truncated_key=None,
+        ),
+        batch_size=batch_size * horizon,
+    )
+
+
+class EpisodeWriter:
+    """Holds each env's episode in progress and writes it to the buffer only once it ends.
+
+    TorchRL collectors would otherwise write every frame at once, so the episode in
+    progress would get a full share of each uniform slice batch; TD-MPC2's reference code
+    adds only finished episodes, which is what this does.
+    """
+
+    def __init__(self, buffer: TensorDictReplayBuffer) -> None:
+        self.buffer = buffer
+        self.pending: list[TensorDictBase] = []
+        self.episodes = 0
+
+    def add(self, step: TensorDictBase) -> list[float]:
+        """Add one transition (batch ``[1]`` or ``[]``); returns the returns of episodes it ended."""
+        step = step.reshape(-1)[0].select(*BUFFER_KEYS).clone()
+        self.pending.append(step)
+        if not bool(step["next", "done"].any()):
+            return []
+        episode = torch.stack(self.pending, 0).contiguous()
+        self.pending = []
+        self.buffer.extend(episode)
+        self.episodes += 1
+        return [float(episode["next", "reward"].sum())]

@@ -31,8 +31,12 @@ def _phase(overrides: list[str]) -> dict:
         return OmegaConf.to_container(compose("lecropfollow", overrides=overrides), resolve=True)
 
 
+def _common(cfg: DictConfig) -> list[str]:
+    return [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
+
+
 def train_lecropfollow(cfg: DictConfig) -> dict:
-    common = [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
+    common = _common(cfg)
     t0 = time.time()
     phase1 = train_agent(_phase(common + list(cfg.pretrain)))
     # carry_buffer: phase 2 goes on filling phase 1's buffer in memory (analytic transitions beside the
@@ -52,9 +56,24 @@ def train_lecropfollow(cfg: DictConfig) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     """``key=value`` overrides of ``recipes/config/train_lecropfollow.yaml`` (hydra's compose API: the two
-    phases compose ``lecropfollow.yaml`` themselves, which ``@hydra.main`` would not allow)."""
+    phases compose ``lecropfollow.yaml`` themselves, which ``@hydra.main`` would not allow).
+
+    ``--cfg job`` (as for the hydra recipes) prints the configuration and both phases' resolved training
+    configurations, and trains nothing.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    dry = "--cfg" in args
+    if dry:
+        at = args.index("--cfg")
+        del args[at:at + 2]
     with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
-        cfg = compose("train_lecropfollow", overrides=list(sys.argv[1:] if argv is None else argv))
+        cfg = compose("train_lecropfollow", overrides=args)
+    if dry:
+        ckpt = Path(cfg.out) / "checkpoint.pt"
+        phases = {"pretrain": _phase(_common(cfg) + list(cfg.pretrain)),
+                  "finetune": _phase(_common(cfg) + list(cfg.finetune) + [f"resume={ckpt}"])}
+        print(OmegaConf.to_yaml({"train_lecropfollow": OmegaConf.to_container(cfg, resolve=True), **phases}))
+        return
     train_lecropfollow(cfg)
 
 

@@ -1,8 +1,6 @@
 # Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
 PY := .venv/bin/python
 PIP := .venv/bin/pip
-export MUJOCO_GL ?= egl
-export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: venv demo test test-fast lint bench clean
 

@@ -12,7 +12,7 @@
    drove. An agent that keeps the lane has negative gains on both; one with ``k_o ≈ 0`` only damps the
    heading and drifts across the lane. Both gains set the shipped agent apart from retrains that scored as
    well in the training-world evaluation but collided 4.5-23 times per field run against its 0.5 on the
-   same first runs (``docs/lecropfollow.md``, session 8).
+   same first runs (``docs/results/lecropfollow_training/``).
 3. Drives ``probe_episodes`` episodes with smoothed random steering and fits a ridge probe from the latent
    ``h(o)`` to the heading error (R² on a held-out third), beside the same probe on a random projection of
    the raw observation: whether the latent carries what steering needs.

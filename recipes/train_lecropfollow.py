@@ -7,7 +7,7 @@ only): phase 1 on analytic heatmaps, phase 2 resumed on the frozen backbone's he
 ``keep_best=true``; then :func:`~lecrop_torchrl.training.shipping.ship_agent` writes ``phase 2``'s best weights and the manifest to
 ``ship_to``. Why two phases: in our runs the agent drove whole 500-step training episodes after 400 steps
 on analytic heatmaps (eval return 198 +- 8) but not after 3-5 k steps trained on the backbone from scratch
-(25-40); see ``docs/lecropfollow.md``.
+(25-40); see ``docs/agent.md`` and ``docs/results/lecropfollow_training/``.
 """
 
 from __future__ import annotations

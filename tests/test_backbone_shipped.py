@@ -56,7 +56,7 @@ def test_backbone_env_left_channel_diffuse_in_the_gap():
     def left_entropy(xs):
         return float(np.mean([spatial_entropy(env.reset(spawn_x=x)["heatmap"].numpy())[1] for x in xs]))
 
-    # measured with the shipped v2 weights: 3.35 in the gap vs 3.21 on the full row (docs/backbone.md)
+    # measured with the shipped v2 weights: 3.35 in the gap vs 3.21 on the full row (docs/perception.md)
     assert left_entropy([8.5, 10.0, 11.5, 13.0]) > left_entropy([2.0, 3.0, 18.0, 19.0]) + 0.07
 
 

@@ -76,7 +76,7 @@ def test_heatmap_is_a_distribution():
 
 
 def test_gap_makes_the_left_channel_diffuse_and_displaced():
-    """With the surrogate calibrated to the backbone (docs/backbone.md) the gap effect is moderate, as the
+    """With the surrogate calibrated to the backbone (docs/perception.md) the gap effect is moderate, as the
     backbone's own: measured +0.29 nats on the left channel, its mode a little farther off."""
     env = make_env(TASKS / "gap_row.yaml", occluders={"density": 0.0, "size": 0.15}, degraded=[])
     full = [_row_stats(env, x) for x in (2.0, 2.5, 3.0, 3.5, 16.5, 17.0, 17.5, 18.0)]

@@ -27,7 +27,7 @@ bf16: false                 # the planner's bf16 weight snapshot, the update und
                             # AVX512-BF16; warns where bf16 is emulated, which is slower than fp32)
 threads: 1                  # torch threads
 keep_freed_memory: true     # glibc keeps freed heap memory (lecrop_torchrl.allocator): an update on 13442-float heatmap
-                            # observations alone ~15 % faster (fewer page faults); the process's RSS stays at its peak
+                            # observations faster (fewer page faults); the process's RSS stays at its peak
 logger: csv                 # csv | tensorboard | wandb (offline)
 progress: true
 stop_before_update: false   # end right after the final checkpoint (used by resume tests)

@@ -14,7 +14,7 @@ model:
   head: 48
   input_size: [112, 160]
 train_stages: [flowering, harvested]
-exclude_gap_frames: true   # train on continuous rows only: long gaps stay out of distribution (docs/design.md)
+exclude_gap_frames: true   # train on continuous rows only: long gaps stay out of distribution (docs/perception.md)
 eval_stages: [flowering, harvested, cylinders]
 
 defaults:

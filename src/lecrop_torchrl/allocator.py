@@ -4,9 +4,9 @@ glibc's ``malloc`` serves blocks above ``M_MMAP_THRESHOLD`` (128 KiB at start, r
 32 MiB) with a fresh ``mmap`` and hands the top of the heap back to the kernel once more than
 ``M_TRIM_THRESHOLD`` of it is free. A TD-MPC2 update on heatmap observations allocates and frees tens of
 MB of activations and gradients each time ([256, 3, 13442] observations, [5, 768, 512] Q activations), so
-their pages are mapped and zero-filled again on every update: measured 5-10 k minor page faults per
-``paper`` update, 0.1-1.5 k with both thresholds raised, and the update alone ~10 % faster (``docs/agent.md``,
-Speed, session 14; ``recipes/bench.py section=agent keep_freed_memory=false`` runs without it). PyTorch's
+their pages are mapped and zero-filled again on every update; with both thresholds raised the page faults
+nearly vanish and the update gets faster (``docs/performance.md``; ``recipes/bench.py section=agent
+keep_freed_memory=false`` runs without it). PyTorch's
 CPU tuning guides get the same effect by preloading jemalloc or tcmalloc; the environment variables ``MALLOC_MMAP_THRESHOLD_`` / ``MALLOC_TRIM_THRESHOLD_`` work too but
 must be set before the process starts. This module sets the same two parameters with ``mallopt`` from
 inside a running recipe instead. The price: memory freed by the process stays in its resident set.

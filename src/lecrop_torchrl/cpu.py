@@ -10,8 +10,7 @@ import warnings
 def native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
     """Whether this CPU multiplies bf16 natively (the ``amx_bf16`` or ``avx512_bf16`` flag; Linux).
 
-    Without it oneDNN emulates bf16 matmuls and the bf16 path is slower than fp32 (measured on an
-    AVX-512 Skylake Xeon, 2 threads: a ``paper`` plan 365 ms in bf16 against 170 ms in fp32).
+    Without it oneDNN emulates bf16 matmuls and the bf16 path is slower than fp32 (``docs/performance.md``).
     """
     try:
         with open(cpuinfo) as f:

@@ -101,8 +101,8 @@ def matmul_flops(fn) -> float:
 def gemm_gflops(reps: int) -> float:
     """This machine's fp32 matrix-product rate (GFLOP/s): the fastest of ``3 · reps`` 1024³ products, current threads.
 
-    The fastest, not the median: the floor it gives must stay a lower bound while the VM's speed swings (with
-    the median of 10, session 18 measured 87 GFLOP/s and then planned faster than that "floor").
+    The fastest, not the median: the floor it gives must stay a lower bound while a VM's speed swings (a median
+    can come out below the rate the plan itself then reaches, and the "floor" would not be one).
     """
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     for _ in range(2):

@@ -31,7 +31,7 @@ def _alternating_ms(fns: dict[str, Callable[[], object]], calls: int) -> dict[st
 
     Alternating matters for the render: in a tight loop of ``Physics.render`` the allocator hands the
     freed ``MjvScene`` straight back and the per-frame allocation looks free; between the other work of a
-    step (as in an evaluation) it costs ~10-20 ms.
+    step (as in an evaluation) it costs what this section measures.
     """
     times: dict[str, list[float]] = {k: [] for k in fns}
     for i in range(calls + 1):

@@ -46,10 +46,10 @@ from lecrop_torchrl.robot import (
 SUITE = containers.TaggedTasks()
 
 COLLISION_KINDS = ("none", "plant", "lane")
-SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/design.md)
+SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of the tyres (docs/simulation.md)
 # m above its resting height that a (re)spawned body is released from, level. On rough ground the restart from rest
 # turns the robot by ~2 deg in its first metre whatever this is (0-5 mm, or the body tilted to the ground under its
-# wheels): the wheels' traction differs while they spin up (docs/results/gap_mechanism_s16/).
+# wheels): the wheels' traction differs while they spin up (docs/results/gap_mechanism/).
 SPAWN_CLEARANCE = 0.005
 
 
@@ -94,10 +94,10 @@ class Physics(dm_mujoco.Physics):
         """The front camera's RGB image [height, width, 3] (uint8).
 
         What ``self.render(height, width, camera_id="front")`` draws, but the ``dm_control``
-        ``Camera`` (and its ``MjvScene``, ~10 ms to allocate for this model) is built once per size and
+        ``Camera`` (and its ``MjvScene``, costly to allocate for this model) is built once per size and
         model and re-used, where ``Physics.render`` builds a new one on every call; and of the terrain's render
         tiles it draws only those in the camera's view, beyond FAR_TILE_DISTANCE in their coarse version (the
-        ground was three quarters of a frame's cost). Up to FAR_TILE_DISTANCE the pixels are the same as
+        ground is most of a frame's cost otherwise). Up to FAR_TILE_DISTANCE the pixels are the same as
         ``Physics.render``'s; beyond, the 50 cm far cells smooth bumps that span about a pixel.
         """
         key = (id(self.model.ptr), id(self.data.ptr), height, width)

@@ -4,8 +4,8 @@ The robot (0.54 m x 0.32 m, 13 kg) is a free body with two driven wheel hinges (
 limits, so wheel slip, saturation and terrain act physically) and two frictionless support casters: a
 differential-drive layout in the TerraSentia footprint. A four-wheel skid-steer layout was tried first; under
 MuJoCo's soft Coulomb contacts its lateral tyre scrub held the yaw rate to 0.03-0.2 rad/s for 0.9 commanded
-(see docs/design.md), so it could not follow the unicycle commands the paper's policy emits. The plants are a fixed pool of static
-world geoms ("slots") that :class:`~lecrop_torchrl.envs.crop_row.PlantStreamer` moves to the plants near the
+(docs/simulation.md), so it could not follow the unicycle commands the paper's policy emits. The plants are a fixed pool of static
+world geoms ("slots") that :class:`~lecrop_torchrl.envs.streaming.PlantStreamer` moves to the plants near the
 robot. Contact bits: ground=1, wheels=2, chassis=4, plants=8; wheels touch only the ground and the chassis
 box is what touches plants, so a plant contact is a body contact.
 """
@@ -71,8 +71,8 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     else:
         # One height field for contacts, never drawn, and the same surface cut into render tiles (no contacts),
         # each also in a coarse far version: ``Physics.render_front`` culls tiles outside the camera's view
-        # and draws the far version beyond FAR_TILE_DISTANCE. The whole ~100 k-cell field cost ~32 ms of a
-        # 43 ms frame on a Mesa CPU thread, mostly in sub-pixel triangles far down the row.
+        # and draws the far version beyond FAR_TILE_DISTANCE. Drawn whole, the ~100 k-cell field is most of a
+        # frame's cost on a Mesa CPU thread, mostly in sub-pixel triangles far down the row.
         ny, nx = heights.shape
         dx, dy = (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1)
         zsize = max(hmax, 1e-3)
@@ -109,7 +109,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
         # Support casters: frictionless spheres (condim 1), so only the driven wheels steer the body, on a
         # sprung, preloaded vertical slide: rigid casters 0.2 m from the axle high-centred the body on bumpy
         # ground (the wheels spun in the air in a dip); soft unloaded springs let the wheels' torque reaction tip
-        # the body by 13 deg (docs/design.md has the grid behind these springs).
+        # the body by 13 deg (docs/simulation.md, Robot).
         wheels.append(f"""
       <body name="caster_{name}" pos="{cx} 0 {r.caster_radius - r.body_z + r.caster_lift}">
         <joint name="caster_{name}" type="slide" axis="0 0 1" range="{-r.caster_drop} {r.caster_travel}"

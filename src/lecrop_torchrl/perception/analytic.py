@@ -76,7 +76,7 @@ def render_heatmap(keypoints: np.ndarray, outer_keypoints: np.ndarray, visibilit
     Each channel mixes a sharp Gaussian at the jittered keypoint (weight = evidence) with a diffuse one
     (around the VP for the VP channel, on the outer row for the row channels), keeps a uniform floor, and
     gets multiplicative pixel noise. Gaussians are separable, so each is an outer product of normalised
-    1-D profiles and is normalised by construction (this runs every env step: ~0.2 ms).
+    1-D profiles and is normalised by construction (this runs every env step).
     """
     p = params
     kp = np.asarray(keypoints, float) / IMAGE_TO_HEATMAP

@@ -20,7 +20,7 @@ _U = torch.arange(HEATMAP_SHAPE[2]) + 0.5
 
 def use_bf16(setting) -> bool:
     """``bf16`` of the config: ``true`` / ``false``, or ``auto``: only where the CPU multiplies bf16 natively
-    (emulated bf16 autocast made a training step ~1.8x slower than fp32 on an AVX-512 Skylake: 4.2 vs 2.3 s)."""
+    (emulated bf16 autocast makes a training step slower than fp32: ``docs/performance.md``)."""
     if setting == "auto":
         return native_bf16()
     if isinstance(setting, bool):

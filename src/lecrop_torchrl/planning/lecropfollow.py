@@ -29,11 +29,8 @@ from .mppi import BatchedTdMpc2Planner
 
 __all__ = ["DEFAULT_CHOICE", "LeCropFollowPolicy", "lecropfollow_policy"]
 
-#: The agent ``make demo`` and ``navigate.py method=lecropfollow*`` use unless told otherwise.
-
-#: The executed sequence when navigating: the paper's reward-weighted mean of the elites (session 11, 12 + 12 field
-#: runs: 0.25 / 0.9 collisions per flowering / harvested run against 1.2 / 2.2 with TD-MPC2's Gumbel draw;
-#: docs/lecropfollow.md)
+#: The executed sequence when navigating: the paper's reward-weighted mean of the elites (fewer field collisions
+#: than TD-MPC2's Gumbel draw: docs/results/paper_protocol_elite_mean/)
 DEFAULT_CHOICE = "mean"
 
 

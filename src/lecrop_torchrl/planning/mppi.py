@@ -23,7 +23,7 @@ extended here because the stock planner falls short for this project:
   once per env in the first imagined step); in fp32 (the default) the same function as the modules up to
   float rounding, in bf16 (``bf16=True``) the fast path for CPUs with AMX / AVX512-BF16; scoring and
   refitting stay in fp32; ``fused=False`` calls the modules themselves (the reference);
-  ``recipes/bench_agent.py`` times all three and checks how far each moves the actions;
+  ``recipes/bench.py section=agent`` times all three and checks how far each moves the actions;
 * ``prior_coef`` (Table I "policy prior coef", not defined further in the paper; our
   reading): the initial Gaussian mean is ``(1 − c) · warm_start + c · mean(π-trajectories)``;
 * ``choice``: which elite sequence is executed. ``"gumbel"`` is TD-MPC2's (one elite drawn with
@@ -75,8 +75,8 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             collection to keep the buffer small).
         bf16: plan with a bf16 snapshot of the networks (:class:`~.snapshot.SnapshotNetworks`).
         fused: ``True``: plan with the fp32 weight snapshot (the same function as the modules up to float
-            rounding, max |Δa| 2e-7 in ``recipes/bench_agent.py``; on a 2-core Zen 3, 2 threads, 4-10 % faster
-            than the modules at batch 1 and 14-23 % at batch 16). ``False``: through the modules themselves,
+            rounding, and faster: ``recipes/bench.py section=agent`` checks and times both). ``False``: through the
+            modules themselves,
             the reference. ``None`` (default): the snapshot where every network is a ``make_mlp`` stack, else
             the modules. With ``bf16`` the networks are always a snapshot.
         choice: ``"gumbel"`` (TD-MPC2: execute one elite drawn by its weight) or ``"mean"`` (the paper:
@@ -138,8 +138,8 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
     def _inference_components(self):
         """Eval mode for the networks while planning, as the stock planner does; free when they already are.
 
-        The stock context walks every submodule and calls ``train()`` on each twice per plan (~2 ms per
-        step for this agent, profiled): needless where nothing is training (evaluation, navigation).
+        The stock context walks every submodule and calls ``train()`` on each twice per plan: needless where
+        nothing is training (evaluation, navigation).
         """
         if any(m.training for m in (self.world_model, self.policy_prior, self.q_ensemble)):
             with super()._inference_components():

@@ -7,9 +7,8 @@ with either.
 
 :class:`ModuleNetworks` calls the agent's modules as they are (the reference, ``fused=False``).
 :class:`SnapshotNetworks` evaluates the same layers from a snapshot of their weights with plain functional
-calls, in fp32 (the planner's default: the same function as the modules up to float rounding; on a 2-core
-Zen 3, 2 threads, a batch-1 `paper` plan 90.9 → 85.6 ms and batch 16 1920 → 1475 ms against the modules,
-session 18) or bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
+calls, in fp32 (the planner's default: the same function as the modules up to float rounding, and faster;
+``docs/performance.md``) or bf16 (the fast path where the CPU multiplies bf16 natively, AVX512-BF16 or AMX;
 :func:`~lecrop_torchrl.cpu.native_bf16`).
 
 ``torch.autocast`` on a bf16 CPU spends more time around the matmuls than in them at the
@@ -27,7 +26,7 @@ SimNorm on latent heads) with:
   LayerNorm copy its input);
 * the two sampled Q members evaluated on views of their stacked parameters (no gathered copy).
 
-``recipes/bench_agent.py`` times both dtypes against the modules and states how far each moves
+``recipes/bench.py section=agent`` times both dtypes against the modules and states how far each moves
 the chosen actions.
 """
 

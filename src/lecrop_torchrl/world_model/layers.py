@@ -56,18 +56,15 @@ class FastMish(nn.Module):
     """Mish, ``x · tanh(softplus(x))``, written as ``x − 2x / (n + 2)``, ``n = eˣ (eˣ + 2)``.
 
     The same function as ``nn.Mish`` (``tanh(log(1 + eˣ)) = ((1 + eˣ)² − 1) / ((1 + eˣ)² + 1)``; max abs
-    difference ~1e-6 in fp32, gradient ~2e-7). ``aten::mish`` and ``aten::softplus`` are slow kernels on these
-    CPUs (measured: ~3× this form forward on a [272, 512] block). Inference (planning) runs the form in place;
-    with autograd a closed-form backward (:class:`_MishClosedForm`; forward + backward on one thread, Zen 3:
-    0.9 against 2.3 ms for ``aten::mish`` on [256, 512], 17.4 against 31.7 ms on the update's [5, 256, 3, 512]
-    Q activations). ``x`` is clamped at 20 inside the exponential (``n / (n + 2)`` is 1 in fp32 there), so
-    nothing overflows. The ``x − 2x / (n + 2)`` form (one fused ``addcdiv``, two allocations instead of four)
-    made the shipped agent's batch-1 plan ~5 % faster than ``x · n / (n + 2)`` (91.3 → 86.5 ms, one thread,
-    interleaved; same-seed actions within 6e-8).
+    difference ~1e-6 in fp32, gradient ~2e-7). ``aten::mish`` and ``aten::softplus`` are slow kernels on
+    the CPUs this runs on (``docs/performance.md``). Inference (planning) runs the form in place; with autograd
+    a closed-form backward (:class:`_MishClosedForm`). ``x`` is clamped at 20 inside the exponential
+    (``n / (n + 2)`` is 1 in fp32 there), so nothing overflows. The ``x − 2x / (n + 2)`` form is one fused
+    ``addcdiv`` with two allocations instead of four for ``x · n / (n + 2)`` (same-seed actions within 6e-8).
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        # bf16 transcendental kernels are ~3x slower than fp32 ones on this CPU: compute in fp32
+        # bf16 transcendental kernels are slower than fp32 ones on CPUs: compute in fp32
         xf = x if x.dtype == torch.float32 else x.float()
         # keyed on grad mode, not ``xf.requires_grad``: that reads False on vmap's batched tensors
         out = _MishClosedForm.apply(xf)[0] if torch.is_grad_enabled() else _mish_exp(xf)[0]
@@ -77,8 +74,8 @@ class FastMish(nn.Module):
 class FastDropout(nn.Dropout):
     """Dropout whose mask takes 16 random bits per element: one 64-bit draw serves four elements.
 
-    ``F.dropout`` draws its mask with ``bernoulli_``, one Mersenne-Twister number per element (~10 ns on this
-    CPU): ~22 ms of an update's [5, 768, 512] Q activations, where a multiply of that tensor takes 0.3 ms.
+    ``F.dropout`` draws its mask with ``bernoulli_``, one Mersenne-Twister number per element: on the update's
+    [5, 768, 512] Q activations that costs far more than the multiply it gates.
     Here ``torch.randint`` over the whole int64 range is viewed as int16 and an element is dropped where its
     16 bits fall below ``round(p·65536) − 32768``, so ``p`` is rounded to a multiple of 1/65536 (0.01 →
     0.010010) and the kept elements are scaled by the exact ``1 / (1 − p)`` of that rounding: still an

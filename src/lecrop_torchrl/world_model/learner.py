@@ -65,8 +65,7 @@ class TdMpc2Learner:
             termination_pos_weight=cfg.termination_pos_weight,
         )
         # fused Adam (one kernel per parameter instead of torch's default multi-tensor passes): the same
-        # update up to float rounding, 7.9 against 29.8 ms for the `paper` model's 7.8 M parameters on one
-        # thread (the heatmap encoder's first layer alone is 3.4 M), measured on an AVX2 Zen 3
+        # update up to float rounding, several times faster on the `paper` model's 7.8 M parameters
         self.optim_model = torch.optim.Adam(
             [
                 {"params": agent.encoder_parameters(), "lr": cfg.lr * cfg.enc_lr_scale},
@@ -96,7 +95,7 @@ class TdMpc2Learner:
         self.agent.train()
         for key, value in batch.items(True, True):
             # the sum is NaN/inf when an element is (or on overflow, |sum| > 3e38, which would break the
-            # loss too): ~1 ms for the [256, 3, 13442] observations, where ``isfinite(...).all()`` took ~36
+            # loss too): one reduction instead of ``isfinite(...).all()``'s full boolean copy
             if value.is_floating_point() and not torch.isfinite(value.sum()):
                 raise NonFiniteLossError(
                     f"non-finite values in the sampled batch entry {key!r} at update {self.num_updates}; "

@@ -31,11 +31,10 @@ class SimNorm(SimplicialNormalization):
     """Simplicial normalisation: softmax over consecutive groups of ``dim`` features.
 
     Same function as TorchRL's ``SimplicialNormalization``. Which layout is faster for the softmax over
-    groups of 8 depends on the CPU's vector width (measured, torch 2.13, [256, 512] latents): with AVX-512
-    kernels ``aten::_softmax`` over a last dimension of 8 is not vectorised, and a transposed, contiguous
-    ``[..., dim, groups]`` view was ~6x faster (it was ~17 % of a planning call); with AVX2 kernels the plain
-    last-dimension softmax is the faster one (578 against 846 µs forward, 881 against 1708 µs forward +
-    backward, one thread, Zen 3). ``transposed`` picks the layout (default: by
+    groups of 8 depends on the CPU's vector width: with AVX-512 kernels ``aten::_softmax`` over a last
+    dimension of 8 is not vectorised, and a transposed, contiguous ``[..., dim, groups]`` view is much faster;
+    with AVX2 kernels the plain last-dimension softmax is the faster one (figures in ``docs/performance.md``).
+    ``transposed`` picks the layout (default: by
     ``torch.backends.cpu.get_cpu_capability()``; the plain one on other devices). Low-precision inputs are
     normalised in fp32.
     """

@@ -26,7 +26,7 @@ from lecrop_torchrl.envs import load_scenario
 from lecrop_torchrl.evaluation.experiments import EXPERIMENTS, cached_commits, jobs_for, run_jobs
 from lecrop_torchrl.evaluation.report import write_outputs
 from lecrop_torchrl.paths import ROOT
-from lecrop_torchrl.provenance import git_commit
+from lecrop_torchrl.provenance import git_commit, provenance
 
 EXPANDS = {"all": ("field", "harvested", "gap"), "failures": ("field", "gap")}
 
@@ -69,7 +69,8 @@ def run_experiments(cfg: DictConfig) -> dict:
     meta = {"commit": commit, "seed": int(cfg.seed), "backend": cfg.backend, "workers": int(cfg.workers),
             "wall_s": time.time() - t0, "config": OmegaConf.to_container(cfg),
             "compute_s": {"runs_timed": len(timed), "sum": round(sum(timed), 1)},
-            "run_commits": cached_commits(cache, jobs)}
+            "run_commits": cached_commits(cache, jobs),
+            "provenance": provenance(cfg, overrides=overrides, seeds=sorted({job.seed for job in jobs}))}
     metrics = write_outputs(records, cfg.out_dir, meta=meta, gap=gap if "gap" in experiments else None)
     print(f"{len(records)} runs in {meta['wall_s'] / 60:.1f} min; wrote {Path(cfg.out_dir) / 'report.md'}")
     return metrics

@@ -26,6 +26,7 @@ from lecrop_torchrl.evaluation.methods import METHODS
 from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.paths import AGENT_CHECKPOINT
 from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
+from lecrop_torchrl.provenance import provenance
 from lecrop_torchrl.viz.rerun_log import merge_runs
 
 
@@ -66,6 +67,8 @@ def navigate(cfg: DictConfig) -> dict:
     if cfg.method.startswith("lecropfollow"):
         summary["checkpoint"] = str(agent or AGENT_CHECKPOINT)
         summary["choice"] = dict(options).get("choice", DEFAULT_CHOICE)  # the elite rule the runs executed
+    # what made it: commit, the resolved config, the scenario overrides on top of the task file, the run seeds
+    summary["provenance"] = provenance(cfg, overrides=overrides, seeds=[job.seed for job in jobs])
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
     if cfg.plot:
         _plot(scenario, jobs[0], results, os.path.join(cfg.out, "trajectory.png"))

@@ -21,7 +21,6 @@ against the distance from the kick, every run, one panel per method and scenario
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import hydra
@@ -29,6 +28,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from lecrop_torchrl.evaluation.recovery import plot, readings, run_all, runs_for, summarize
 from lecrop_torchrl.evaluation.report import write_csv
+from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.provenance import provenance
 
 
 @hydra.main(config_path="config", config_name="probe_recovery", version_base="1.3")
@@ -36,7 +37,8 @@ def main(cfg: DictConfig) -> None:
     results = run_all(runs_for(cfg), int(cfg.workers))
     out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    (Path(f"{out}.json")).write_text(json.dumps({"config": OmegaConf.to_container(cfg), "runs": results}))
+    write_json_atomic({"config": OmegaConf.to_container(cfg), "provenance": provenance(cfg), "runs": results},
+                      f"{out}.json", indent=None)
     write_csv(Path(f"{out}.csv"), [{k: v for k, v in r.items() if k not in ("trace", "overrides")} for r in results])
     summary = summarize(results)
     write_csv(Path(f"{out}_summary.csv"), summary)

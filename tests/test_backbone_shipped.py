@@ -2,15 +2,17 @@
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
-from conftest import ROOT, TASKS
+from conftest import TASKS
 
 from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.io import sha256_file
 from lecrop_torchrl.paths import BACKBONE_DIR
 from lecrop_torchrl.perception.analytic import spatial_entropy
-from lecrop_torchrl.perception.backbone import load_backbone
+from lecrop_torchrl.perception.backbone import CheckpointError, load_backbone
 from lecrop_torchrl.perception.dataset import DataConfig, _render_field, condition_of
 from lecrop_torchrl.perception.metrics import keypoint_errors
 from lecrop_torchrl.perception.training import predict
@@ -19,10 +21,23 @@ MANIFEST = json.loads((BACKBONE_DIR / "manifest.json").read_text())
 
 
 def test_manifest_describes_the_weights():
-    assert (BACKBONE_DIR / "model.pt").stat().st_size < 25e6
-    for key in ("config", "commit", "training_seconds", "metrics_heldout", "sha256"):
-        assert key in MANIFEST
-    assert MANIFEST["config"]["train_stages"] == ["flowering", "harvested"]  # never trained on cylinders
+    """The manifest's digest and parameter count are those of the file; it never trained on cylinders."""
+    weights = BACKBONE_DIR / "model.pt"
+    assert weights.stat().st_size < 25e6
+    assert MANIFEST["sha256"] == sha256_file(weights)
+    assert MANIFEST["parameters"] == sum(p.numel() for p in load_backbone(BACKBONE_DIR).parameters())
+    assert MANIFEST["config"]["train_stages"] == ["flowering", "harvested"]
+    assert len(MANIFEST["commit"]) == 40
+
+
+def test_changed_backbone_weights_are_refused(tmp_path):
+    shutil.copytree(BACKBONE_DIR, tmp_path / "rowfollownet")
+    weights = tmp_path / "rowfollownet" / "model.pt"
+    blob = bytearray(weights.read_bytes())
+    blob[-100] ^= 0xFF
+    weights.write_bytes(bytes(blob))
+    with pytest.raises(CheckpointError, match=r"rowfollownet/model\.pt does not match its manifest"):
+        load_backbone(weights.parent)
 
 
 class _Quiet:
@@ -61,6 +76,13 @@ def test_backbone_env_left_channel_diffuse_in_the_gap():
 
 
 def test_training_time_is_recorded_honestly():
-    assert 0 < MANIFEST["training_seconds"] <= 45 * 60 + 60
-    assert math.isfinite(MANIFEST["history"]["epoch_loss"][-1])
-    assert ROOT.joinpath("recipes", "train_backbone.py").is_file()
+    """The recipe trains to a time budget and stops at the first step past it: the recorded time is the run's
+    own clock, just past the budget, and the steps are those of the epochs it ran."""
+    history, cfg = MANIFEST["history"], MANIFEST["config"]
+    budget, seconds = cfg["minutes"] * 60, MANIFEST["training_seconds"]
+    assert seconds == history["seconds"]
+    assert budget <= seconds <= budget + 3 * seconds / history["steps"]  # at most a few steps past the budget
+    per_epoch = MANIFEST["train_frames"] // cfg["batch_size"]
+    assert history["epochs"] == len(history["epoch_loss"])
+    assert (history["epochs"] - 1) * per_epoch < history["steps"] <= history["epochs"] * per_epoch
+    assert all(math.isfinite(x) for x in history["epoch_loss"]) and history["epoch_loss"][-1] < history["epoch_loss"][0]

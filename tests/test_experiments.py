@@ -200,3 +200,40 @@ def test_plot_sweep_exact_intervals(tmp_path):
     assert [r["method"] for r in only] == ["lecropfollow"]
     with pytest.raises(FileNotFoundError, match="metrics.json"):
         plot_sweep([(0.1, tmp_path / "missing")], tmp_path / "x", xlabel="p")
+
+
+def test_fisher_exact_known_answers_and_sidedness():
+    """Fisher's exact test on tables with hand-computed p: one-sided P(X >= 3) of a hypergeometric
+    (N=6, K=3 successes, n=3 in A) is 1 / C(6, 3) = 0.05; two-sided adds the equally extreme 0 / 3 table."""
+    from lecrop_torchrl.evaluation.stats import fisher_exact
+
+    one = fisher_exact(3, 3, 0, 3, alternative="greater")
+    assert one["p_value"] == pytest.approx(1 / 20) and one["sidedness"] == "one-sided"
+    assert fisher_exact(3, 3, 0, 3, alternative="two-sided")["p_value"] == pytest.approx(2 / 20)
+    assert fisher_exact(3, 3, 0, 3, alternative="less")["p_value"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="alternative='sideways'"):
+        fisher_exact(1, 2, 1, 2, alternative="sideways")
+    with pytest.raises(ValueError, match="5 successes of 3 runs"):
+        fisher_exact(5, 3, 1, 2, alternative="greater")
+
+
+def test_compare_success_pools_navigate_summaries(tmp_path):
+    """Successes are runs without a collision, pooled over files; inputs are recorded with their digest."""
+    import json
+
+    from lecrop_torchrl.evaluation.stats import compare_success
+
+    def summary(name, method, collisions):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps({"method": method, "scenario": "gap_row", "seed": 0,
+                                    "runs": [{"collisions": c} for c in collisions]}))
+        return path
+
+    a = [summary("a1", "lecropfollow", [0, 0, 1]), summary("a2", "lecropfollow", [0])]
+    b = [summary("b1", "cfpp", [1, 2, 0, 3])]
+    out = compare_success(a, b, alternative="greater")
+    assert (out["a"]["successes"], out["a"]["runs"], out["b"]["successes"], out["b"]["runs"]) == (3, 4, 1, 4)
+    assert out["test"]["table"] == [[3, 1], [1, 3]] and len(out["a"]["inputs"]) == 2
+    assert out["test"]["p_value"] == pytest.approx(17 / 70)  # P(X >= 3), hypergeometric N=8, K=4, n=4
+    with pytest.raises(ValueError, match="one method"):
+        compare_success(a + b, b, alternative="greater")

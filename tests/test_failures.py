@@ -54,7 +54,9 @@ def test_unexplained_is_other_and_lidar_methods_skip_occlusion():
     assert group_of("other") == "other"
 
 
-@pytest.mark.parametrize("field", ["bad_start_m", "terrain_deg"])
-def test_thresholds_are_configurable(field):
-    rules = FailureRules(**{field: 0.0 if field == "terrain_deg" else 100.0})
-    assert classify(_tel(omega=np.full(N, 0.05)), 20.0, rules=rules)["mode"] in ("bad_start", "terrain")
+@pytest.mark.parametrize("field,value,mode", [("bad_start_m", 100.0, "bad_start"), ("bad_start_m", 19.9, "perception"),
+                                              ("terrain_deg", 1.9, "terrain"), ("terrain_deg", 2.1, "perception")])
+def test_thresholds_are_configurable(field, value, mode):
+    """The same failure (20 m from the spawn, 2 deg of roll/pitch) changes verdict where a threshold passes it."""
+    assert classify(_tel(omega=np.full(N, 0.05)), 20.0)["mode"] == "perception"  # the default rules
+    assert classify(_tel(omega=np.full(N, 0.05)), 20.0, rules=FailureRules(**{field: value}))["mode"] == mode

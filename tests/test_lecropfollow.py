@@ -10,11 +10,14 @@ from conftest import ROOT, TASKS, rrd_entities
 
 from lecrop_torchrl.envs import make_env
 from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+from lecrop_torchrl.io import sha256_file
 from lecrop_torchrl.paths import AGENT_CHECKPOINT
 from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
 from lecrop_torchrl.robot import CONTROL_TIMESTEP, unscale_action
 from lecrop_torchrl.viz.rerun_log import RolloutRecorder, imagined_paths, merge_runs
-from lecrop_torchrl.world_model import CheckpointError
+from lecrop_torchrl.world_model import CheckpointError, agent_from_checkpoint, read_checkpoint
+from lecrop_torchrl.world_model.ensemble import _members_forward
+from lecrop_torchrl.world_model.math import two_hot_decode
 
 SHIPPED_MANIFEST = AGENT_CHECKPOINT.parent / "manifest.json"
 
@@ -45,23 +48,72 @@ def test_missing_or_corrupt_checkpoint_is_a_clear_error(tmp_path):
         LeCropFollowPolicy(bad)
 
 
-def test_shipped_agent_has_a_manifest():
+def test_shipped_agent_manifest_describes_its_weights():
+    """What the manifest says of the weights is what the file holds: size, parameters, counters, config."""
     manifest = json.loads(SHIPPED_MANIFEST.read_text())
     assert AGENT_CHECKPOINT.stat().st_size < 25 * 2**20
+    assert manifest["weights"] == AGENT_CHECKPOINT.name
+    assert manifest["size_bytes"] == AGENT_CHECKPOINT.stat().st_size
+    payload = read_checkpoint(AGENT_CHECKPOINT)
+    assert manifest["parameters"] == agent_from_checkpoint(AGENT_CHECKPOINT).num_parameters()
+    assert manifest["env_steps"] == payload["counters"]["agent_step"]
+    assert manifest["updates"] == payload["counters"]["updates"]
+    assert manifest["config"] == payload["extra"]["config"]
     assert manifest["env"]["perception"] == "backbone" and "train_cylinders" in manifest["env"]["scenario"]
-    assert manifest["env_steps"] > 0 and manifest["wall_clock_s"] > 0
-    assert {"commit", "config", "eval"} <= set(manifest)
+    if "sha256" in manifest:  # manifests written by the shipping code since it records the digest
+        assert manifest["sha256"] == sha256_file(AGENT_CHECKPOINT)
+
+
+def test_a_shipped_agent_is_verified_when_it_loads(tmp_path):
+    """ship_agent writes the weights' sha256 into the manifest; a changed file is refused, naming it."""
+    from lecrop_torchrl.training.shipping import ship_agent
+    from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, save_checkpoint
+
+    cfg = AgentConfig(latent_dim=16, enc_dim=16, mlp_dim=16, num_q=2, num_bins=11, simnorm_dim=8, horizon=2,
+                      num_samples=8, num_elites=2, num_pi_trajs=2, iterations=1)
+    agent = TdMpc2Agent(cfg, 6, 2)
+    run = tmp_path / "run"
+    save_checkpoint(run / "checkpoint.pt", agent, None, counters={"agent_step": 7, "updates": 3},
+                    extra={"config": {"env": {"perception": "analytic"}}, "evals": [], "wall_s": 1.0})
+    manifest = ship_agent(run, tmp_path / "ship", [])
+    shipped = tmp_path / "ship" / "agent.pt"
+    assert manifest["sha256"] == sha256_file(shipped) and manifest["env_steps"] == 7
+    assert agent_from_checkpoint(shipped).num_parameters() == agent.num_parameters()
+    blob = bytearray(shipped.read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    shipped.write_bytes(bytes(blob))
+    with pytest.raises(CheckpointError, match=r"agent\.pt does not match its manifest"):
+        agent_from_checkpoint(shipped)
 
 
 @pytest.mark.parametrize("mode,horizon,elites", [("full", 3, 48), ("h1", 1, 48), ("prior", 3, 1)])
 def test_modes_of_the_shipped_agent(mode, horizon, elites):
+    """Each mode's action is what its definition says, recomputed from the agent's own networks."""
     policy = LeCropFollowPolicy(mode=mode)
+    agent = policy.agent
     td = make_env(TASKS / "train_cylinders.yaml", perception="analytic", seed=0).reset()
-    out = policy(td)
-    assert out["action"].shape == (2,) and out["action"].abs().max() <= 1
-    assert out["planner", "elite_actions"].shape == (elites, horizon, 2)
-    assert out["planner", "chosen_actions"].shape == (horizon, 2)
-    assert torch.isfinite(out["planner", "pred_value"]).all()
+    out = policy(td.clone())
+    elites_a, chosen = out["planner", "elite_actions"], out["planner", "chosen_actions"]
+    assert elites_a.shape == (elites, horizon, 2) and chosen.shape == (horizon, 2)
+    with torch.no_grad():
+        z = agent.encoder(td["observation"].float()[None])
+        torch.testing.assert_close(out["planner", "latent"].reshape(1, -1), z, atol=1e-4, rtol=1e-4)
+        action = out["action"].reshape(1, 2)
+        torch.testing.assert_close(out["action"], chosen[0].clamp(-1, 1))  # the first action is executed
+        if mode == "prior":  # L1: the policy prior's mean action, no planning
+            torch.testing.assert_close(action, agent.policy_prior.module(z)[1].clamp(-1, 1), atol=1e-4, rtol=1e-4)
+        else:  # L2 / L3: the paper's MPPI weights exp(T (R - R_max)), normalised, and their mean of the elites
+            w, ret = out["planner", "elite_weights"], out["planner", "elite_returns"]
+            expect = torch.exp(agent.cfg.temperature * (ret - ret.max()))
+            torch.testing.assert_close(w, expect / expect.sum(), atol=1e-5, rtol=1e-4)
+            torch.testing.assert_close(chosen, (w[:, None, None] * elites_a).sum(0), atol=1e-5, rtol=1e-4)
+        # the predicted value is TD-MPC2's: the mean of two randomly drawn Q members at (z, action)
+        qe = agent.q_ensemble
+        params, module = qe._source("detached")
+        logits = _members_forward(params, module, torch.cat([z, action], -1), list(range(qe.num_q)))
+        member = two_hot_decode(logits.float(), qe.vmin, qe.vmax, qe.num_bins).reshape(qe.num_q)
+        pairs = torch.stack([(member[i] + member[j]) / 2 for i in range(qe.num_q) for j in range(i + 1, qe.num_q)])
+        assert (pairs - out["planner", "pred_value"].reshape(())).abs().min() < 1e-4
 
 
 @pytest.mark.slow

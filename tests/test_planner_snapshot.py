@@ -125,6 +125,19 @@ def test_bf16_planner_plans_like_fp32(mode):
     assert (ret16.max(-1).values - ret32.max(-1).values).abs().max() < 0.1 * ret32.abs().max() + 1e-3
     if mode == "prior":  # no sampling: the prior's mean action, up to rounding
         assert torch.allclose(out[True]["action"], out[False]["action"], atol=0.05)
+        return
+    # with sampling: bf16 must move the actions less than re-seeding fp32 does (32 envs, same seed vs another)
+    td = TensorDict({"observation": torch.rand(32, 20), "is_init": torch.ones(32, 1, dtype=torch.bool)}, [32])
+    ag, acts = agent(), {}
+    for name, kw, seed in (("fp32", {}, 0), ("fp32_reseeded", {}, 1), ("bf16", dict(bf16=True), 0)):
+        planner = BatchedTdMpc2Planner(ag, mode=mode, **kw)
+        torch.manual_seed(seed)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            acts[name] = planner(td.clone())["action"]
+    moved_by_bf16 = (acts["bf16"] - acts["fp32"]).abs().mean()
+    moved_by_seed = (acts["fp32_reseeded"] - acts["fp32"]).abs().mean()
+    assert moved_by_seed > 0.05  # the planner's sampling does move actions: the comparison means something
+    assert moved_by_bf16 < 0.75 * moved_by_seed, (float(moved_by_bf16), float(moved_by_seed))
 
 
 def test_unsupported_networks_are_rejected_clearly():

@@ -29,6 +29,9 @@ def test_navigate_oracle_crosses_the_gap(tmp_path):
     assert {r["direction"] for r in summary["runs"]} == {1, -1}
     assert (out / "trajectory.png").stat().st_size > 10_000
     assert "success rate 100.0%" in proc.stdout
+    made = summary["provenance"]  # what made it: the commit, the resolved config, no scenario overrides, the seeds
+    assert made["commit"] != "" and made["config"]["runs"] == 2 and made["config"]["method"] == "oracle"
+    assert made["scenario_overrides"] == {} and made["seeds"] == [0, 1]
 
 
 @pytest.mark.slow
@@ -43,7 +46,8 @@ def test_navigate_on_worker_processes_drives_the_same_runs(tmp_path):
         assert proc.returncode == 0, proc.stderr[-2000:]
         summary = json.loads((out / "summary.json").read_text())
         assert summary["workers"] == workers and summary["choice"] == "mean"  # the paper's elite mean by default
-        summaries.append({k: v for k, v in summary.items() if k not in ("workers", "wall_time_s")})
+        assert summary["provenance"]["scenario_overrides"] == {"row_length": 2.5}
+        summaries.append({k: v for k, v in summary.items() if k not in ("workers", "wall_time_s", "provenance")})
         recordings.append(rrd_entities(out / "r.rrd"))
         assert not list(out.glob(".r.rrd*"))  # the per-run parts are gone
     assert summaries[0] == summaries[1]

@@ -7,6 +7,7 @@ Everything is written to a temporary file in the destination's folder and moved 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import tempfile
@@ -50,3 +51,39 @@ def torch_save_atomic(obj: Any, path: str | os.PathLike) -> Path:
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)
     return Path(path)
+
+
+class ChecksumError(ValueError):
+    """A weights file does not match the sha256 its manifest records."""
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def verify_manifest_sha256(weights: str | os.PathLike) -> bool:
+    """Check ``weights`` against the ``manifest.json`` beside it, where that manifest records its sha256.
+
+    A manifest describes one weights file: ``manifest["weights"]`` names it (``model.pt`` when absent) and
+    ``manifest["sha256"]`` is its digest. Returns whether a digest was checked; raises :class:`ChecksumError`
+    (naming both files) when the file differs from what was shipped.
+    """
+    weights = Path(weights)
+    manifest_path = weights.parent / "manifest.json"
+    if not manifest_path.is_file():
+        return False
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except ValueError as err:
+        raise ChecksumError(f"{manifest_path} is not valid JSON ({err}); cannot verify {weights}") from err
+    if manifest.get("weights", "model.pt") != weights.name or "sha256" not in manifest:
+        return False
+    found = sha256_file(weights)
+    if found != manifest["sha256"]:
+        raise ChecksumError(f"{weights} does not match its manifest {manifest_path}: sha256 {found[:12]}... "
+                            f"instead of {manifest['sha256'][:12]}... (the file was changed or replaced)")
+    return True

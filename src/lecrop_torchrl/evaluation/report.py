@@ -220,7 +220,8 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
     lines = ["# LeCropFollow experiments (simulation)", "",
              f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, backend {meta.get('backend')}"
              f" x{meta.get('workers')}, wall-clock {meta.get('wall_s', 0) / 60:.1f} min on this machine.",
-             f"Config: `{meta.get('config')}`", ""]
+             f"Config: `{meta.get('config')}`",
+             f"Scenario overrides: `{(meta.get('provenance') or {}).get('scenario_overrides', {})}`", ""]
     ran = meta.get("run_commits") or {}
     if set(ran) - {meta.get("commit")}:
         lines[-1:-1] = ["Runs re-used from the run cache were computed by other commits (runs per commit): "
@@ -287,12 +288,13 @@ def _report(metrics: dict, figures: list[str], meta: dict) -> str:
 
 def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: tuple[float, float] | None) -> dict:
     """Write metrics.json, CSV tables, figures and report.md; returns the metrics."""
-    from ..io import write_json_atomic
+    from ..io import write_json_atomic, write_text_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = aggregate(records, gap=gap)
     payload = {"metrics": metrics, "seed": meta.get("seed"), "config": meta.get("config"),
+               "provenance": meta.get("provenance"),
                "runs": [{k: v for k, v in r.items() if k != "path"} for r in records]}
     write_json_atomic(payload, out / "metrics.json")
     for exp in ("field", "gap"):
@@ -311,7 +313,7 @@ def write_outputs(records: list[dict], out_dir: str | Path, *, meta: dict, gap: 
         write_csv(out / "failures.csv", [{"method": m, **s["modes"], "semantic": s["semantic"], "physical": s["physical"]}
                                           for m, s in metrics["failures"]["per_method"].items()])
     figures = _figures(metrics, out, gap)
-    (out / "report.md").write_text(_report(metrics, figures, meta))
+    write_text_atomic(_report(metrics, figures, meta), out / "report.md")
     return metrics
 
 

@@ -13,7 +13,6 @@ other input size is resized to it. Each channel is a spatial softmax, so it sums
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import torch
@@ -21,7 +20,13 @@ import torch.nn.functional as F
 from tensordict import TensorDictBase
 from torch import nn
 
-from lecrop_torchrl.io import torch_save_atomic, write_json_atomic
+from lecrop_torchrl.io import (
+    ChecksumError,
+    sha256_file,
+    torch_save_atomic,
+    verify_manifest_sha256,
+    write_json_atomic,
+)
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE
 from lecrop_torchrl.perception.heatmap_transform import HeatmapTransform
 
@@ -126,7 +131,7 @@ def save_backbone(model: RowFollowNet, path: str | Path, manifest: dict) -> Path
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
     torch_save_atomic({"config": model.config, "state_dict": model.state_dict()}, path / "model.pt")
-    digest = hashlib.sha256((path / "model.pt").read_bytes()).hexdigest()
+    digest = sha256_file(path / "model.pt")
     manifest = {**manifest, "sha256": digest, "config": {**manifest.get("config", {}), "model": model.config}}
     write_json_atomic(manifest, path / "manifest.json")
     return path / "model.pt"
@@ -138,6 +143,10 @@ def load_backbone(path: str | Path, device="cpu") -> RowFollowNet:
     weights = path / "model.pt" if path.is_dir() else path
     if not weights.is_file():
         raise CheckpointError(f"backbone weights not found: {weights} (train them with recipes/train_backbone.py)")
+    try:
+        verify_manifest_sha256(weights)
+    except ChecksumError as err:
+        raise CheckpointError(str(err)) from None
     try:
         blob = torch.load(weights, map_location=device, weights_only=True)
         model = RowFollowNet(**{k: tuple(v) if k == "input_size" else v for k, v in blob["config"].items()})

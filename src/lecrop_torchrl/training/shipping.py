@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from lecrop_torchrl.io import write_json_atomic
+from lecrop_torchrl.io import sha256_file, write_json_atomic
 from lecrop_torchrl.provenance import git_commit
 from lecrop_torchrl.world_model import agent_from_checkpoint, read_checkpoint, save_checkpoint
 
@@ -38,6 +38,7 @@ def ship_agent(run: Path, out: Path, nav: list[Path], checkpoint: str = "checkpo
         "what": "LeCropFollow TD-MPC2 agent (world model + policy prior + Q ensemble), planner settings in config.agent",
         "weights": weights.name,
         "size_bytes": weights.stat().st_size,
+        "sha256": sha256_file(weights),  # checked whenever the weights load (lecrop_torchrl.io.verify_manifest_sha256)
         "parameters": agent.num_parameters(),
         "env": cfg.get("env", {}),
         "config": cfg,

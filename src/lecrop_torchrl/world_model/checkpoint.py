@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..io import torch_save_atomic
+from ..io import ChecksumError, torch_save_atomic, verify_manifest_sha256
 from .agent import TdMpc2Agent
 from .learner import TdMpc2Learner
 
@@ -79,6 +79,10 @@ def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")
+    try:
+        verify_manifest_sha256(path)  # shipped weights: the file must be the one the manifest describes
+    except ChecksumError as err:
+        raise CheckpointError(str(err)) from None
     try:
         payload = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # noqa: BLE001 - any unpickling failure means a corrupt file

@@ -23,6 +23,7 @@ import yaml
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from lecrop_torchrl.io import write_json_atomic, write_text_atomic
 from lecrop_torchrl.perception.analytic import CALIBRATED, SurrogateParams
 from lecrop_torchrl.perception.backbone import load_backbone
 from lecrop_torchrl.perception.calibration import (
@@ -34,6 +35,7 @@ from lecrop_torchrl.perception.calibration import (
 )
 from lecrop_torchrl.perception.dataset import STAGE_SCENARIOS, load_split
 from lecrop_torchrl.perception.training import predict
+from lecrop_torchrl.provenance import provenance
 
 
 def _plot(rows: list[dict], path: Path):
@@ -88,17 +90,18 @@ def main(cfg: DictConfig) -> None:
                          "worst_relative_deviation": round(worst, 3), "within_25pct": bool(worst <= 0.25),
                          "default_rows": comparison_rows(ref, before, stage)}
         print(f"{stage}: worst relative deviation {worst:.1%} ({'within' if worst <= 0.25 else 'outside'} 25 %)")
-    CALIBRATED.write_text("# written by recipes/calibrate_surrogate.py: surrogate parameters per stage\n"
-                          + yaml.safe_dump(table, sort_keys=True))
+    write_text_atomic("# written by recipes/calibrate_surrogate.py: surrogate parameters per stage\n"
+                      + yaml.safe_dump(table, sort_keys=True), CALIBRATED)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows.sort(key=lambda r: list(STAGE_SCENARIOS).index(r["stage"]))
-    (out.with_suffix(".json")).write_text(json.dumps({"rows": rows, "stages": report, "params": table}, indent=2))
+    write_json_atomic({"rows": rows, "stages": report, "params": table, "provenance": provenance(cfg)},
+                      out.with_suffix(".json"))
     lines = ["| stage | condition | channel | frames | entropy backbone | entropy surrogate | kp err backbone | "
              "kp err surrogate | entropy ratio | kp err ratio |", "|" + "---|" * 10]
     lines += [f"| {r['stage']} | {r['condition']} | {r['channel']} | {r['frames']} | {r['entropy_backbone']} | "
               f"{r['entropy_surrogate']} | {r['kp_err_backbone']} | {r['kp_err_surrogate']} | {r['entropy_ratio']} | "
               f"{r['kp_err_ratio']} |" for r in rows]
-    (out.with_suffix(".md")).write_text("\n".join(lines) + "\n")
+    write_text_atomic("\n".join(lines) + "\n", out.with_suffix(".md"))
     _plot(rows, out.with_suffix(".png"))
     print(f"wrote {CALIBRATED} and {out}.{{json,md,png}}")
 

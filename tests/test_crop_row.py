@@ -248,6 +248,8 @@ def test_start_from_rest_turns_as_commanded(name):
 
     for direction in (1, -1):
         env = make_environment(TASKS / f"{name}.yaml", seed=0, direction=direction)
+        lo, hi = env.task._streamer.plant_range  # a turning start may touch a stalk: plants are ghosts here
+        env.physics.model.geom_contype[lo:hi] = env.physics.model.geom_conaffinity[lo:hi] = 0
         for turn in (-0.3, 0.0, 0.3):
             yaw, commanded = _heading_change(env, (1.0, turn), 20)
             assert abs(yaw - commanded) < 0.2, (direction, turn, yaw, commanded)
@@ -315,7 +317,7 @@ def test_robot_and_world_physics_come_from_their_specs():
     import mujoco
 
     from lecrop_torchrl.envs.crop_row import dynamics_digest
-    from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, build_mjcf
+    from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, Slots, build_mjcf
     from lecrop_torchrl.envs.scenario import load_scenario
     from lecrop_torchrl.envs.terrain import terrain_heights
     from lecrop_torchrl.robot import ROBOT
@@ -325,7 +327,7 @@ def test_robot_and_world_physics_come_from_their_specs():
     world = dataclasses.replace(WORLD_PHYSICS, timestep=0.004, integrator="RK4", cone="elliptic",
                                 ground_friction=(0.7, 0.03, 0.002))
     scenario = load_scenario(TASKS / "gap_row.yaml")
-    m = mujoco.MjModel.from_xml_string(build_mjcf(scenario, terrain_heights(scenario), 4, 4, robot=robot, world=world))
+    m = mujoco.MjModel.from_xml_string(build_mjcf(scenario, terrain_heights(scenario), Slots(4, 4), robot=robot, world=world))
     wheel = m.joint("wheel_left")
     assert m.dof_damping[wheel.dofadr[0]] == pytest.approx(0.03)
     np.testing.assert_allclose(m.geom("wheel_left").friction, [0.8, 0.01, 0.002])
@@ -335,5 +337,26 @@ def test_robot_and_world_physics_come_from_their_specs():
     np.testing.assert_allclose(m.actuator("wheel_left").ctrlrange, [-18.0, 18.0])
     assert m.opt.timestep == pytest.approx(0.004)
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_MIDPHASE  # the streamed plant slots must collide
     digests = {dynamics_digest(), dynamics_digest(robot=robot), dynamics_digest(world=world)}
     assert len(digests) == 3
+
+
+def test_driving_into_a_row_hits_a_stalk_before_the_lane_edge():
+    """The chassis (0.32 m wide) touches the row's stalks once its centre is ~0.2 m off the lane centre: a plant
+    collision, long before the lane exit at half the row spacing (0.375 m). The stalks are streamed world geoms; a
+    midphase tree compiled with them parked would let the chassis pass through them."""
+    import math
+
+    from torchrl.envs.utils import step_mdp
+
+    env = make_env(TASKS / "field_flowering.yaml", perception="none", seed=0, max_steps=None, row_length=30.0,
+                   lateral_jitter=0.0, missing_plant_prob=0.0, occluders={"density": 0.0, "size": 0.15})
+    td = env.reset(spawn_x=10.0, spawn_offset=0.05, spawn_heading=math.radians(15))
+    for _ in range(200):
+        td = env.step(td.set("action", torch.tensor([-0.6, 0.0])))
+        if td["next", "done"]:
+            break
+        td = step_mdp(td, keep_other=True)
+    assert COLLISION_KINDS[int(td["next", "info", "collision_kind"])] == "plant"
+    assert 0.12 < float(td["next", "info", "offset"]) < 0.3

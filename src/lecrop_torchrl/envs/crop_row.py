@@ -24,9 +24,11 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, WorldPhysics, build_mjcf, slot_counts
+from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, Slots, WorldPhysics, build_mjcf, slot_counts
+from lecrop_torchrl.envs.exposure import AutoExposure
 from lecrop_torchrl.envs.field import Field, generate_field
 from lecrop_torchrl.envs.lidar import Lidar
+from lecrop_torchrl.envs.rows import STRAIGHT, RowDrift
 from lecrop_torchrl.envs.scenario import Scenario, load_scenario
 from lecrop_torchrl.envs.streaming import STREAM_AHEAD, STREAM_BEHIND, PlantStreamer, TileCuller
 from lecrop_torchrl.envs.terrain import ground_height, terrain_extent, terrain_heights, write_terrain
@@ -51,6 +53,7 @@ SLIP_COMPENSATION = 1.1  # wheel-speed gain for the measured yaw-rate loss of th
 # turns the robot by ~2 deg in its first metre whatever this is (0-5 mm, or the body tilted to the ground under its
 # wheels): the wheels' traction differs while they spin up (docs/results/gap_mechanism/).
 SPAWN_CLEARANCE = 0.005
+NEAR_FIELD = (0.5, 4.0)  # m ahead of the camera: where the row keypoints' lines are fitted on drifting rows
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,11 +87,17 @@ def paper_reward(cmd: np.ndarray, prev_cmd: np.ndarray, collided: bool, v_target
 
 
 class Physics(dm_mujoco.Physics):
-    """Crop-row physics with named quantities relative to the lane being driven."""
+    """Crop-row physics with named quantities relative to the lane being driven.
+
+    Offsets and headings are measured from the lane's *local* centre line, ``lane_y + drift(x)``, and its local
+    direction (``drift``: the rows' common wander, :class:`~lecrop_torchrl.envs.rows.RowDrift`; straight rows by
+    default).
+    """
 
     lane_y: float = 0.0
     direction: float = 1.0  # +1 drives along +x, -1 along -x
     row_length: float = 1.0
+    drift: RowDrift = STRAIGHT
 
     def render_front(self, height: int, width: int) -> np.ndarray:
         """The front camera's RGB image [height, width, 3] (uint8).
@@ -112,8 +121,13 @@ class Physics(dm_mujoco.Physics):
         finally:
             culler.restore(self)
 
-    def set_lane(self, lane_y: float, direction: float, row_length: float):
+    def set_lane(self, lane_y: float, direction: float, row_length: float, drift: RowDrift = STRAIGHT):
         self.lane_y, self.direction, self.row_length = float(lane_y), float(direction), float(row_length)
+        self.drift = drift
+
+    def centre_line(self, x: float) -> tuple[float, float]:
+        """World ``y`` of the lane's centre line at world ``x`` and its direction there (rad, for travel along +x)."""
+        return self.lane_y + float(self.drift.offset(x)), math.atan(float(self.drift.slope(x)))
 
     def robot_pose(self) -> np.ndarray:
         """World (x, y, yaw) of the robot body."""
@@ -144,12 +158,15 @@ class Physics(dm_mujoco.Physics):
         return np.array([roll, pitch])
 
     def lateral_offset(self) -> float:
-        """Signed distance of the body centre from the lane centre line, + to the robot's left."""
-        return self.direction * (self.robot_pose()[1] - self.lane_y)
+        """Signed distance of the body centre from the local lane centre line, + to the robot's left."""
+        x, y, _ = self.robot_pose()
+        centre, angle = self.centre_line(x)
+        return self.direction * (y - centre) * math.cos(angle)
 
     def heading_error(self) -> float:
-        """Yaw relative to the travel direction, + counter-clockwise, wrapped to (-pi, pi]."""
-        yaw = self.robot_pose()[2] - (0.0 if self.direction > 0 else math.pi)
+        """Yaw relative to the local travel direction of the lane, + counter-clockwise, wrapped to (-pi, pi]."""
+        x, _, yaw = self.robot_pose()
+        yaw = yaw - self.centre_line(x)[1] - (0.0 if self.direction > 0 else math.pi)
         return math.atan2(math.sin(yaw), math.cos(yaw))
 
     def along_row(self) -> float:
@@ -190,8 +207,17 @@ class Physics(dm_mujoco.Physics):
         rot_w = np.stack([mat[:, 0], -mat[:, 1], -mat[:, 2]], axis=1)
         d = self.direction
         to_lane = np.diag([d, d, 1.0])  # reverse driving mirrors x and y
-        origin = np.array([0.0 if d > 0 else self.row_length, self.lane_y, 0.0])
-        return to_lane @ (pos - origin), to_lane @ rot_w
+        # The lane frame at the camera: straight along the centre line's chord over the near field the row keypoints
+        # describe (0.5-4 m ahead; the rows' whole line where they are straight).
+        near, far = pos[0] + d * NEAR_FIELD[0], pos[0] + d * NEAR_FIELD[1]
+        y_near, y_far = (self.lane_y + float(self.drift.offset(x)) for x in (near, far))
+        slope = (y_far - y_near) / (far - near)
+        angle = math.atan(slope)
+        c, s = math.cos(angle), math.sin(angle)
+        centre = y_near + slope * (pos[0] - near)
+        local = np.array([pos[0] - (0.0 if d > 0 else self.row_length), (pos[1] - centre) * c, pos[2]])
+        unrotate = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        return to_lane @ local, to_lane @ unrotate @ rot_w
 
 
 class CropRow(base.Task):
@@ -225,11 +251,12 @@ class CropRow(base.Task):
         self.spawn_offset, self.spawn_heading = 0.0, 0.0  # pose at spawn_x (m, rad); the lane centre by default
         self._streamer: PlantStreamer | None = None
         self._lidar: Lidar | None = None
+        self.exposure = AutoExposure(scenario.light["exposure_target"])
 
     # -- episode ---------------------------------------------------------------------------------------------
-    def attach(self, physics: Physics, n_plants: int, n_leaves: int):
+    def attach(self, physics: Physics, slots: Slots):
         """Bind the geom slots of ``physics`` (called once by :func:`make_environment`)."""
-        self._streamer = PlantStreamer(physics, n_plants, n_leaves)
+        self._streamer = PlantStreamer(physics, slots)
         self._lidar = Lidar(physics) if self.use_lidar else None
         s = self.scenario
         self._heights = terrain_heights(s)
@@ -243,7 +270,7 @@ class CropRow(base.Task):
             seed = int(self.random.randint(0, 2**31 - 1))
             self.field = generate_field(s, np.random.default_rng(seed), self.rows)
             self._streamer.set_field(self.field)
-        physics.set_lane(s.lane_center(self.lane), self.direction, s.row_length)
+        physics.set_lane(s.lane_center(self.lane), self.direction, s.row_length, self.field.drift)
         if self.spawn_x is None:
             along = 0.3
             offset = self.random.uniform(*s.start["offset"])
@@ -254,8 +281,9 @@ class CropRow(base.Task):
         self.spawn_x, self.spawn_offset, self.spawn_heading = None, 0.0, 0.0
         d = self.direction
         x = along if d > 0 else s.row_length - along
-        y = s.lane_center(self.lane) + d * offset
-        yaw = heading + (0.0 if d > 0 else math.pi)
+        centre, angle = physics.centre_line(x)
+        y = centre + d * offset / math.cos(angle)
+        yaw = heading + angle + (0.0 if d > 0 else math.pi)
         z = self.ground_height(x, y) + ROBOT.body_z + SPAWN_CLEARANCE
         physics.named.data.qpos["robot"] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
         physics.named.data.qvel["robot"] = 0.0
@@ -265,10 +293,15 @@ class CropRow(base.Task):
         self.cmd = np.array([V_RANGE[0], 0.0])  # filtered command: at rest, no turn
         self.prev_cmd = self.cmd.copy()
         self.collision_kind = 0
+        self.exposure.reset()
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) under world (x, y), bilinear in the height map."""
         return float(ground_height(self._heights, self._extent, x, y))
+
+    def front_frame(self, physics: Physics, height: int, width: int) -> np.ndarray:
+        """The front camera's frame as the robot's camera delivers it: rendered, then auto-exposed."""
+        return self.exposure(physics.render_front(height, width))
 
     # -- control ---------------------------------------------------------------------------------------------
     def action_spec(self, physics):
@@ -311,12 +344,11 @@ class CropRow(base.Task):
         half = s.row_spacing / 2
         kps = row_keypoints(cam_pos, cam_rot, np.array([half, -half, 3 * half, -3 * half]), ROBOT.camera)
         cam_along = along + ROBOT.camera.mount_x
-        yaw = pose[2] - (0.0 if d > 0 else math.pi)
         vel = physics.data.qvel
         obs = collections.OrderedDict()
         obs["prev_action"] = unscale_action(self.cmd)
-        obs["offset"] = d * (pose[1] - physics.lane_y)
-        obs["heading_error"] = math.atan2(math.sin(yaw), math.cos(yaw))
+        obs["offset"] = physics.lateral_offset()
+        obs["heading_error"] = physics.heading_error()
         obs["x_along_row"] = along
         obs["roll_pitch"] = physics.roll_pitch()
         obs["pose"] = pose
@@ -380,10 +412,9 @@ def make_environment(scenario: Scenario | str | Path, *, lane: int | None = None
     task = CropRow(scenario, lane=lane, direction=direction, v_target=v_target, reward_weights=reward_weights,
                    grace_steps=grace_steps, max_distance=max_distance, lidar=lidar,
                    random=np.random.RandomState(scenario.seed if seed is None else seed))
-    n_plants, n_leaves = slot_counts(scenario, STREAM_BEHIND + STREAM_AHEAD + 2.0, len(task.rows))
-    xml = build_mjcf(scenario, terrain_heights(scenario), n_plants, n_leaves)
-    physics = Physics.from_xml_string(xml)
-    task.attach(physics, n_plants, n_leaves)
+    slots = slot_counts(scenario, STREAM_BEHIND + STREAM_AHEAD + 2.0, len(task.rows))
+    physics = Physics.from_xml_string(build_mjcf(scenario, terrain_heights(scenario), slots))
+    task.attach(physics, slots)
     time_limit = float("inf") if max_steps is None else max_steps * CONTROL_TIMESTEP
     return control.Environment(physics, task, time_limit=time_limit, control_timestep=CONTROL_TIMESTEP)
 

@@ -36,6 +36,11 @@ class WorldPhysics:
     integrator: str = "implicitfast"
     cone: str = "pyramidal"
     ground_friction: tuple[float, float, float] = (0.9, 0.02, 0.001)  # sliding, torsional, rolling
+    # MuJoCo's midphase culls a body's geoms with a bounding-volume tree built when the model compiles; the plant
+    # slots are world-body geoms the streamer moves at run time (they compile parked 20 m below the ground), so with
+    # the midphase the chassis never touched a stalk. Without it every pair the broadphase passes is tested on the
+    # geoms' current bounding spheres: a stalk touched is a collision.
+    midphase: bool = False
 
 
 WORLD_PHYSICS = WorldPhysics()
@@ -47,15 +52,37 @@ _GROUND_RGB = {
 }
 
 
-def slot_counts(scenario: Scenario, window: float, n_rows: int) -> tuple[int, int]:
-    """How many plant and leaf slots a window of ``window`` metres over ``n_rows`` rows needs."""
-    per_row = int(math.ceil(window / max(scenario.plant_spacing - scenario.plant_spacing_jitter, 1e-3))) + 2
+@dataclasses.dataclass(frozen=True)
+class Slots:
+    """How many geom slots of each kind the MJCF holds (the streamer fills them with what is near the robot)."""
+
+    plants: int
+    leaves: int
+    canopy: int = 0
+    clutter: int = 0
+    flecks: int = 0
+
+
+def slot_counts(scenario: Scenario, window: float, n_rows: int) -> Slots:
+    """How many slots a window of ``window`` metres over ``n_rows`` rows needs (with a margin for the draws)."""
+    s = scenario
+    per_row = int(math.ceil(window / max(s.plant_spacing - s.plant_spacing_jitter, 1e-3))) + 2
+    per_row = int(math.ceil(per_row * (1.0 + s.planting["double_prob"])))
     plants = per_row * n_rows
-    return plants, plants * LEAVES_PER_PLANT[scenario.stage]
+    canopy_each = int(s.canopy["leaves_per_plant"]) if s.canopy["closure"] > 0 and s.stage != "cylinders" else 0
+    area = window * s.row_spacing * max(n_rows - 1, 0)  # the lanes inside the window
+
+    def pool(per_m2: float) -> int:
+        mean = per_m2 * area
+        return int(math.ceil(mean + 4.0 * math.sqrt(mean) + 4.0)) if mean > 0 else 0  # Poisson counts, 4 sigma
+
+    g = s.ground_cover
+    return Slots(plants, plants * LEAVES_PER_PLANT[s.stage], plants * canopy_each,
+                 pool(g["weeds_per_m2"] + g["residue_per_m2"]), pool(s.light["flecks_per_m2"] * 1.5))
 
 
-def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_leaf_slots: int,
-               robot: RobotSpec = ROBOT, world: WorldPhysics = WORLD_PHYSICS) -> str:
+def build_mjcf(scenario: Scenario, heights: np.ndarray, slots: Slots, robot: RobotSpec = ROBOT,
+               world: WorldPhysics = WORLD_PHYSICS) -> str:
     """The MJCF XML string for ``scenario`` with the given terrain height map and slot counts."""
     r = robot
     ground_friction, tyre_friction = (" ".join(map(str, f)) for f in (world.ground_friction, r.tyre_friction))
@@ -124,21 +151,37 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     sensors = "\n".join(f'<jointvel name="wheel_{n}" joint="wheel_{n}"/>' for n in WHEELS)
     plants = "\n".join(
         f'<geom name="plant_{i}" type="cylinder" size="0.02 0.5" pos="0 0 {PARKED_Z}" contype="{PLANT}" '
-        f'conaffinity="{CHASSIS}" group="1"/>' for i in range(n_plant_slots))
+        f'conaffinity="{CHASSIS}" group="1"/>' for i in range(slots.plants))
+    # leaves, weeds and residue: seen by the camera and the LiDAR (group 1), soft (no contacts)
     leaves = "\n".join(
         f'<geom name="leaf_{i}" type="box" size="0.2 0.03 0.004" pos="0 0 {PARKED_Z}" contype="0" '
-        f'conaffinity="0" group="1"/>' for i in range(n_leaf_slots))
+        f'conaffinity="0" group="1"/>' for i in range(slots.leaves))
+    leaves += "".join(
+        f'\n<geom name="canopy_{i}" type="ellipsoid" size="0.2 0.04 0.003" pos="0 0 {PARKED_Z}" contype="0" '
+        f'conaffinity="0" group="1"/>' for i in range(slots.canopy))
+    leaves += "".join(
+        f'\n<geom name="clutter_{i}" type="ellipsoid" size="0.05 0.05 0.05" pos="0 0 {PARKED_Z}" contype="0" '
+        f'conaffinity="0" group="1"/>' for i in range(slots.clutter))
+    # sun flecks are light, not matter: group 2 (the camera draws it, the LiDAR's rays skip it)
+    leaves += "".join(
+        f'\n<geom name="fleck_{i}" type="ellipsoid" size="0.1 0.1 0.001" pos="0 0 {PARKED_Z}" contype="0" '
+        f'conaffinity="0" group="2" material="fleck"/>' for i in range(slots.flecks))
+    light = scenario.light
+    el, az = math.radians(light["sun_elevation_deg"]), math.radians(light["sun_azimuth_deg"])
+    sun_dir = f"{math.cos(el) * math.cos(az):.6f} {math.cos(el) * math.sin(az):.6f} {-math.sin(el):.6f}"
     chassis_z = r.clearance + r.chassis_height / 2 - r.body_z
     return f"""
 <mujoco model="crop_row_{scenario.stage}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{world.timestep}" integrator="{world.integrator}" cone="{world.cone}"/>
+  <option timestep="{world.timestep}" integrator="{world.integrator}" cone="{world.cone}">
+    <flag midphase="{'enable' if world.midphase else 'disable'}"/>
+  </option>
   <statistic extent="10" center="0 0 0.5"/>  <!-- fixes the clip planes: znear 4 cm, zfar 60 m -->
   <size memory="20M"/>
   <visual>
     <quality shadowsize="0" offsamples="0" numslices="8" numstacks="4"/>
     <global offwidth="{max(cam.width, 640)}" offheight="{max(cam.height, 480)}"/>
-    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+    <headlight ambient="{light['ambient']} {light['ambient']} {light['ambient']}" diffuse="{light['diffuse']} {light['diffuse']} {light['diffuse']}" specular="0 0 0"/>
     <map znear="0.004" zfar="6"/>
   </visual>
   <asset>
@@ -148,10 +191,11 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, n_plant_slots: int, n_le
     <material name="ground" texture="ground" texrepeat="40 40" texuniform="true"/>
     <material name="chassis" rgba="0.2 0.3 0.55 1"/>
     <material name="tyre" rgba="0.08 0.08 0.08 1"/>
+    <material name="fleck" emission="0.4" specular="0"/>
     {ground_asset}
   </asset>
   <worldbody>
-    <light name="sun" directional="true" pos="0 0 10" dir="0.3 0.2 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
+    <light name="sun" directional="true" pos="0 0 10" dir="{sun_dir}" diffuse="{light['sun']} {light['sun']} {light['sun']}" castshadow="false"/>
     {ground}
     <body name="robot" pos="0 0 {r.body_z + hmax + 0.02}">
       <freejoint name="robot"/>

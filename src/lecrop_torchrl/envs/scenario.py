@@ -4,6 +4,27 @@ A scenario describes the field (rows, plants, gaps, occluders, terrain) and wher
 distance is in metres along the row, measured from the row's start end; headings are in degrees. Loading
 validates everything and fails with one :class:`ScenarioError` that names the file and the field.
 
+Field realism (all optional; absent, each keeps the plain world of regular rows, flat light and bare ground):
+
+* ``canopy``: leaves of both rows reaching into the lane. ``closure`` (0-1.5): how far a leaf reaches as a
+  fraction of half the row spacing (1: the two rows' leaves meet over the lane centre; 0: no canopy);
+  ``leaves_per_plant`` (1-8), ``height`` [min, max] m where they grow on the stalk (the camera is at 0.5 m),
+  ``width`` m, ``droop_deg``. Leaves are seen by the camera and the LiDAR and are soft: brushing one is no
+  collision. In the harvested look they are dry, shorter and droop more.
+* ``planting``: ``drift_amplitude`` m (0-0.3) and ``drift_wavelength`` m (5-500): the rows wander sideways
+  together, as a planter drifts (ground truth offset and heading are measured from the local centre line);
+  ``lean_deg`` (0-25): stalks lean by up to this angle; ``lodged_prob`` (0-0.3): stalks lodged into the lane
+  (leaning 15-25 deg across it); ``double_prob`` (0-0.5): a second plant 3-6 cm beside one; ``missing_cluster``
+  (1-20): mean run length in plants of missing plants (``missing_plant_prob`` stays the overall share).
+* ``ground_cover``: ``weeds_per_m2`` (0-20) of ``weed_height`` [min, max] m and ``residue_per_m2`` (0-20)
+  pieces of crop residue in the lanes: clutter for the camera and the LiDAR, no obstacle to the wheels.
+* ``terrain`` also takes ``furrow_depth`` (0-0.1 m: rows on ridges, lanes in furrows) and ``rut_depth``
+  (0-0.08 m: two wheel ruts along each lane).
+* ``light``: ``ambient``, ``diffuse`` (the headlight, 0-1), ``sun`` (directional, 0-1.5) from
+  ``sun_elevation_deg`` / ``sun_azimuth_deg``; ``flecks_per_m2`` (0-10): sun flecks through the canopy, bright
+  patches on the ground the camera sees (not matter: the LiDAR does not); ``exposure_target`` (0: fixed exposure;
+  0.1-0.9: an auto-exposing camera that scales each frame towards this mean brightness).
+
 Lanes and rows: rows are numbered ``0 .. num_rows-1`` from right to left (world ``+y`` is left when driving
 along ``+x``). Lane ``j`` lies between row ``j`` (its right row) and row ``j+1`` (its left row). ``left`` and
 ``right`` in ``gaps``/``degraded`` refer to the rows of the *start lane* seen in the forward direction.
@@ -69,6 +90,10 @@ class Scenario:
     # them that also clear row + 1 over the same stretch: lanes with no row on either side)
     occluders: dict[str, float]
     terrain: dict[str, float]
+    canopy: dict[str, Any]
+    planting: dict[str, float]
+    ground_cover: dict[str, Any]
+    light: dict[str, Any]
     start: dict[str, Any]
     lanes: tuple[int, ...]
     randomize: bool
@@ -117,6 +142,10 @@ _SCHEMA: dict[str, tuple[str, Any]] = {
     "random_gaps": ("random_gaps", {}),
     "occluders": ("occluders", {}),
     "terrain": ("terrain", {}),
+    "canopy": ("canopy", {}),
+    "planting": ("planting", {}),
+    "ground_cover": ("ground_cover", {}),
+    "light": ("light", {}),
     "start": ("start", {}),
     "randomize": ("bool", False),
     "seed": ("int", 0),
@@ -324,7 +353,43 @@ class _Validator:
         return self.numbers(field, value, {"density": (0.0, 0.0, 1.0), "size": (0.15, 0.02, 0.5)})
 
     def check_terrain(self, field, value):
-        return self.numbers(field, value, {"roughness": (0.0, 0.0, 0.05), "bump_height": (0.0, 0.0, 0.1)})
+        return self.numbers(field, value, {"roughness": (0.0, 0.0, 0.05), "bump_height": (0.0, 0.0, 0.1),
+                                           "furrow_depth": (0.0, 0.0, 0.1), "rut_depth": (0.0, 0.0, 0.08)})
+
+    def check_canopy(self, field, value):
+        value = self.mapping(field, value, {"closure": 0.0, "leaves_per_plant": 3, "height": [0.3, 1.4],
+                                            "width": 0.08, "droop_deg": 20.0})
+        value["closure"] = self.check_float(f"{field}.closure", value["closure"])
+        self.in_range(f"{field}.closure", value["closure"], 0.0, 1.5)
+        value["leaves_per_plant"] = self.check_int(f"{field}.leaves_per_plant", value["leaves_per_plant"])
+        self.in_range(f"{field}.leaves_per_plant", value["leaves_per_plant"], 1, 8)
+        value["height"] = self.check_range(f"{field}.height", value["height"], 0.05, 3.0)
+        for key, lo, hi in (("width", 0.02, 0.2), ("droop_deg", 0.0, 60.0)):
+            value[key] = self.check_float(f"{field}.{key}", value[key])
+            self.in_range(f"{field}.{key}", value[key], lo, hi)
+        return value
+
+    def check_planting(self, field, value):
+        return self.numbers(field, value, {
+            "drift_amplitude": (0.0, 0.0, 0.3), "drift_wavelength": (20.0, 5.0, 500.0),
+            "lean_deg": (0.0, 0.0, 25.0), "lodged_prob": (0.0, 0.0, 0.3), "double_prob": (0.0, 0.0, 0.5),
+            "missing_cluster": (1.0, 1.0, 20.0)})
+
+    def check_ground_cover(self, field, value):
+        value = self.mapping(field, value, {"weeds_per_m2": 0.0, "weed_height": [0.05, 0.25],
+                                            "residue_per_m2": 0.0})
+        for key in ("weeds_per_m2", "residue_per_m2"):
+            value[key] = self.check_float(f"{field}.{key}", value[key])
+            self.in_range(f"{field}.{key}", value[key], 0.0, 20.0)
+        value["weed_height"] = self.check_range(f"{field}.weed_height", value["weed_height"], 0.01, 0.6)
+        return value
+
+    def check_light(self, field, value):
+        value = self.numbers(field, value, {
+            "ambient": (0.45, 0.0, 1.0), "diffuse": (0.5, 0.0, 1.0), "sun": (0.6, 0.0, 1.5),
+            "sun_elevation_deg": (70.11, 5.0, 90.0), "sun_azimuth_deg": (33.69, -180.0, 180.0),
+            "flecks_per_m2": (0.0, 0.0, 10.0), "exposure_target": (0.0, 0.0, 0.9)})
+        return value
 
     def check_start(self, field, value):
         value = self.mapping(field, value, {"lane": "center", "offset": 0.0, "heading": 0.0})

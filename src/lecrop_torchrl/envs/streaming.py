@@ -12,8 +12,8 @@ import math
 import numpy as np
 from dm_control.mujoco import Physics
 
-from lecrop_torchrl.envs.crop_row_mjcf import HIDDEN_GROUP, PARKED_Z
-from lecrop_torchrl.envs.field import Field
+from lecrop_torchrl.envs.crop_row_mjcf import HIDDEN_GROUP, PARKED_Z, Slots
+from lecrop_torchrl.envs.field import Clutter, Field
 from lecrop_torchrl.envs.terrain import FAR_TILE_DISTANCE
 
 STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
@@ -65,13 +65,20 @@ class TileCuller:
 
 
 class PlantStreamer:
-    """Keeps the plant and leaf geom slots filled with the field's plants near the robot."""
+    """Keeps the plant, leaf, clutter and fleck geom slots filled with what of the field is near the robot."""
 
-    def __init__(self, physics: Physics, n_plants: int, n_leaves: int):
+    def __init__(self, physics: Physics, slots: Slots):
         model = physics.model
-        self.plant_ids = np.array([model.name2id(f"plant_{i}", "geom") for i in range(n_plants)])
-        self.leaf_ids = np.array([model.name2id(f"leaf_{i}", "geom") for i in range(n_leaves)], dtype=int)
-        self.plant_range = (int(self.plant_ids.min()), int(self.plant_ids.max()) + 1) if n_plants else (0, 0)
+
+        def ids(prefix: str, n: int) -> np.ndarray:
+            return np.array([model.name2id(f"{prefix}_{i}", "geom") for i in range(n)], dtype=int)
+
+        self.plant_ids = ids("plant", slots.plants)
+        self.leaf_ids = ids("leaf", slots.leaves)
+        self.canopy_ids = ids("canopy", slots.canopy)
+        self.clutter_ids = ids("clutter", slots.clutter)
+        self.fleck_ids = ids("fleck", slots.flecks)
+        self.plant_range = (int(self.plant_ids.min()), int(self.plant_ids.max()) + 1) if slots.plants else (0, 0)
         self.field: Field | None = None
         self.window: tuple[float, float] | None = None
 
@@ -91,31 +98,78 @@ class PlantStreamer:
         n = len(sel)
         ids = self.plant_ids
         model.geom_pos[ids, 2] = PARKED_Z
-        model.geom_pos[ids[:n], 0] = f.x[sel]
-        model.geom_pos[ids[:n], 1] = f.y[sel]
-        model.geom_pos[ids[:n], 2] = f.ground[sel] + f.height[sel] / 2
+        half = f.height[sel] / 2
+        if f.lean is None:
+            model.geom_pos[ids[:n], 0] = f.x[sel]
+            model.geom_pos[ids[:n], 1] = f.y[sel]
+            model.geom_pos[ids[:n], 2] = f.ground[sel] + half
+        else:  # a leaning stalk: its axis tilted by ``lean`` towards ``lean_dir``, its foot where the plant stands
+            lean, heading = f.lean[sel], f.lean_dir[sel]
+            axis = np.stack([np.sin(lean) * np.cos(heading), np.sin(lean) * np.sin(heading), np.cos(lean)], 1)
+            model.geom_pos[ids[:n]] = np.stack([f.x[sel], f.y[sel], f.ground[sel]], 1) + axis * half[:, None]
+            # rotation taking z to ``axis``: about the horizontal direction perpendicular to ``heading``
+            model.geom_quat[ids[:n]] = np.stack([np.cos(lean / 2), -np.sin(heading) * np.sin(lean / 2),
+                                                 np.cos(heading) * np.sin(lean / 2), np.zeros(n)], 1)
         model.geom_size[ids[:n], 0] = f.radius[sel]
-        model.geom_size[ids[:n], 1] = f.height[sel] / 2
-        model.geom_rbound[ids[:n]] = np.hypot(f.radius[sel], f.height[sel] / 2)
-        model.geom_aabb[ids[:n], 3:] = np.stack([f.radius[sel], f.radius[sel], f.height[sel] / 2], 1)
+        model.geom_size[ids[:n], 1] = half
+        model.geom_rbound[ids[:n]] = np.hypot(f.radius[sel], half)
+        model.geom_aabb[ids[:n], 3:] = np.stack([f.radius[sel], f.radius[sel], half], 1)
         model.geom_rgba[ids[:n]] = f.rgba[sel]
         if len(self.leaf_ids):
             leaves = np.nonzero(np.isin(f.leaf_plant, sel))[0][: len(self.leaf_ids)]
             self._place_leaves(model, leaves)
+        if f.canopy is not None and len(self.canopy_ids):
+            self._place_canopy(model, np.nonzero(np.isin(f.canopy.plant, sel))[0][: len(self.canopy_ids)])
+        for pool, ids in ((f.clutter, self.clutter_ids), (f.flecks, self.fleck_ids)):
+            if pool is not None and len(ids):
+                self._place_clutter(model, pool, ids, window)
 
     def _place_leaves(self, model, leaves: np.ndarray):
         f, ids, m = self.field, self.leaf_ids, len(leaves)
         model.geom_pos[ids, 2] = PARKED_Z
         plant = f.leaf_plant[leaves]
         yaw, length = f.leaf_yaw[leaves], f.leaf_length[leaves]
-        model.geom_pos[ids[:m], 0] = f.x[plant] + np.cos(yaw) * length / 2
-        model.geom_pos[ids[:m], 1] = f.y[plant] + np.sin(yaw) * length / 2
-        model.geom_pos[ids[:m], 2] = f.ground[plant] + f.leaf_z[leaves]
-        model.geom_size[ids[:m], 0] = length / 2
-        model.geom_size[ids[:m], 1] = np.where(f.leaf_occludes[leaves], 0.06, 0.03)
-        model.geom_rbound[ids[:m]] = length / 2 + 0.06
-        droop = 0.25  # leaves bend down a little
-        quat = np.stack([np.cos(yaw / 2) * np.cos(droop / 2), -np.sin(yaw / 2) * np.sin(droop / 2),
-                         np.cos(yaw / 2) * np.sin(droop / 2), np.sin(yaw / 2) * np.cos(droop / 2)], 1)
-        model.geom_quat[ids[:m]] = quat
+        width = np.where(f.leaf_occludes[leaves], 0.06, 0.03)
+        self._hang(model, ids[:m], plant, yaw, length, f.leaf_z[leaves], np.full(m, 0.25), np.zeros(m), width)
         model.geom_rgba[ids[:m]] = f.leaf_rgba[leaves]
+
+    def _place_canopy(self, model, leaves: np.ndarray):
+        c, ids, m = self.field.canopy, self.canopy_ids, len(leaves)
+        model.geom_pos[ids, 2] = PARKED_Z
+        self._hang(model, ids[:m], c.plant[leaves], c.yaw[leaves], c.length[leaves], c.z[leaves], c.droop[leaves],
+                   c.roll[leaves], c.width[leaves])
+        model.geom_rgba[ids[:m]] = c.rgba[leaves]
+
+    def _hang(self, model, ids, plant, yaw, length, z, droop, roll, width):
+        """Place leaf geoms: from ``z`` up their plant's (leaning) stalk, pointing ``yaw``, drooping, twisted."""
+        f = self.field
+        base_x, base_y, up = f.x[plant], f.y[plant], z
+        if f.lean is not None:  # a leaf grows from its stalk, which leans
+            lean, heading = f.lean[plant], f.lean_dir[plant]
+            base_x = base_x + np.sin(lean) * np.cos(heading) * z
+            base_y = base_y + np.sin(lean) * np.sin(heading) * z
+            up = np.cos(lean) * z
+        model.geom_pos[ids, 0] = base_x + np.cos(yaw) * np.cos(droop) * length / 2
+        model.geom_pos[ids, 1] = base_y + np.sin(yaw) * np.cos(droop) * length / 2
+        model.geom_pos[ids, 2] = f.ground[plant] + up - np.sin(droop) * length / 2
+        model.geom_size[ids, 0] = length / 2
+        model.geom_size[ids, 1] = width
+        model.geom_rbound[ids] = length / 2 + width
+        # yaw about z, then droop (pitch about the leaf's y), then roll about its own x: q = q_yaw q_pitch q_roll
+        cy, sy, cp, sp, cr, sr = (np.cos(yaw / 2), np.sin(yaw / 2), np.cos(droop / 2), np.sin(droop / 2),
+                                  np.cos(roll / 2), np.sin(roll / 2))
+        model.geom_quat[ids] = np.stack([cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
+                                         cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr], 1)
+
+    @staticmethod
+    def _place_clutter(model, pool: Clutter, ids: np.ndarray, window: tuple[float, float]):
+        lo, hi = np.searchsorted(pool.x, window[0]), np.searchsorted(pool.x, window[1], side="right")
+        sel = np.arange(lo, min(hi, lo + len(ids)))
+        m = len(sel)
+        model.geom_pos[ids, 2] = PARKED_Z
+        model.geom_pos[ids[:m]] = np.stack([pool.x[sel], pool.y[sel], pool.z[sel]], 1)
+        model.geom_size[ids[:m]] = pool.size[sel]
+        model.geom_rbound[ids[:m]] = pool.size[sel].max(1)
+        yaw = pool.yaw[sel]
+        model.geom_quat[ids[:m]] = np.stack([np.cos(yaw / 2), np.zeros(m), np.zeros(m), np.sin(yaw / 2)], 1)
+        model.geom_rgba[ids[:m]] = pool.rgba[sel]

@@ -10,11 +10,13 @@ import functools
 
 import numpy as np
 
+from lecrop_torchrl.envs.rows import STRAIGHT, RowDrift, row_drift
 from lecrop_torchrl.envs.scenario import Scenario
 
 TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
 FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
 FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
+RUT_HALF_TRACK, RUT_WIDTH = 0.13, 0.05  # m: ruts under the wheels (track 0.26 m), Gaussian sigma (resolvable on the 10 cm map)
 TERRAIN_RESOLUTION = 0.1  # m per height-map cell
 TERRAIN_MARGIN = 5.0  # m of ground beyond the rows on each side
 
@@ -28,11 +30,13 @@ def terrain_extent(s: Scenario) -> tuple[float, float, float, float]:
 def terrain_heights(s: Scenario) -> np.ndarray:
     """A height map [ny, nx] for the scenario's terrain (fixed per scenario seed), zeros when flat.
 
-    Computed once per terrain (~0.4 s for a field, which builds it three times per env) and cached; the
-    array returned is read-only.
+    Roughness and bumps, and where asked furrows (the rows on ridges, a lane's centre ``furrow_depth`` lower) and
+    two wheel ruts along each lane (``rut_depth`` deep, Gaussian sigma 5 cm, at the robot's track), both following the rows'
+    drift. Computed once per terrain and cached; the array returned is read-only.
     """
-    return _terrain_heights(terrain_extent(s), float(s.terrain["roughness"]), float(s.terrain["bump_height"]),
-                            int(s.seed))
+    t = s.terrain
+    return _terrain_heights(terrain_extent(s), float(t["roughness"]), float(t["bump_height"]), int(s.seed),
+                            float(t["furrow_depth"]), float(t["rut_depth"]), float(s.row_spacing), row_drift(s))
 
 
 def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float], x, y) -> np.ndarray:
@@ -54,7 +58,9 @@ def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float]
 
 
 @functools.lru_cache(maxsize=8)
-def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int) -> np.ndarray:
+def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int,
+                     furrow: float = 0.0, rut: float = 0.0, spacing: float = 0.75,
+                     drift: RowDrift = STRAIGHT) -> np.ndarray:
     x0, x1, y0, y1 = extent
     nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
     ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
@@ -74,6 +80,15 @@ def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bu
                                   rng.uniform(0.3, 1.0, n_bumps) * bump, rng.uniform(0.1, 0.3, n_bumps),
                                   strict=True):
             h += amp * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * w**2))
+    if furrow > 0 or rut > 0:
+        gx, gy = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+        across = (gy - drift.offset(gx)) / spacing  # rows at integers, lane centres at halves
+        if furrow > 0:
+            h += furrow * 0.5 * (1.0 + np.cos(2 * np.pi * across))
+        if rut > 0:
+            from_centre = (across - np.floor(across) - 0.5) * spacing  # m from the nearest lane centre
+            for side in (-1.0, 1.0):
+                h -= rut * np.exp(-0.5 * ((from_centre - side * RUT_HALF_TRACK) / RUT_WIDTH) ** 2)
     h = h - h.min()
     h.flags.writeable = False  # shared by every caller of the cache
     return h

@@ -86,7 +86,7 @@ class CropRowEnv(EnvBase):
                "sensors": sensors}
         if self.pixels:
             cam = ROBOT.camera
-            out["pixels"] = torch.from_numpy(self.physics.render_front(cam.height, cam.width).copy())
+            out["pixels"] = torch.from_numpy(self.task.front_frame(self.physics, cam.height, cam.width).copy())
         if self.lidar:
             out["lidar"] = torch.from_numpy(obs["lidar"])
         return TensorDict(out, batch_size=[], device=self.device)

@@ -231,3 +231,19 @@ def test_bench_counts_matrix_product_flops():
     layer, x = torch.nn.Linear(16, 4), torch.randn(8, 16, requires_grad=True)
     assert matmul_flops(lambda: layer(x)) == 2 * 8 * 16 * 4
     assert matmul_flops(lambda: layer(x).sum().backward()) == 3 * 2 * 8 * 16 * 4  # + grad input, grad weight
+
+
+def test_atomic_writes_leave_no_temporary_file_and_the_usual_mode(tmp_path):
+    import os
+    import stat
+
+    from lecrop_torchrl.io import write_json_atomic
+
+    path = write_json_atomic({"a": 1}, tmp_path / "sub" / "x.json")
+    assert json.loads(path.read_text()) == {"a": 1} and os.listdir(path.parent) == ["x.json"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+    with pytest.raises(TypeError):
+        write_json_atomic({"a": object()}, tmp_path / "sub" / "y.json")
+    assert os.listdir(path.parent) == ["x.json"]  # the failed write left nothing behind

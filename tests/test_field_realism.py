@@ -227,3 +227,53 @@ def test_backbone_heatmap_entropy_rises_with_canopy_closure():
         ents = [spatial_entropy(env.reset(spawn_x=float(x))["heatmap"].numpy()) for x in np.linspace(3, 26, 8)]
         totals.append(float(np.mean(ents, 0).sum()))
     assert totals[0] < totals[1] < totals[2], totals
+
+
+def _record(experiment, method, collisions, row_length=74.6, failures=(), scenario="s", direction=1):
+    return {"experiment": experiment, "method": method, "collisions": collisions, "row_length": row_length,
+            "max_dist_without_collision": 1.0, "completed": True, "scenario": scenario, "direction": direction,
+            "failures": [{"x": x, "cause": cause} for x, cause in failures]}
+
+
+def test_calibration_scores_levels_against_the_papers_bands():
+    """A level whose baselines match the paper (CF++ 5 collisions per row, 1 / 15 in the gap, failures semantic and
+    in the gap; CROW 6.5 per row, 8 / 15) meets every band; the plain world does not; the pick is the former."""
+    from lecrop_torchrl.evaluation.field_calibration import pick_level, score_level
+
+    gap = (6.1, 14.8)
+    paperlike = ([_record("field", "cfpp", 10, row_length=149.2, failures=[(10.0, "perception")] * 10)]
+                 + [_record("field", "crow", c) for c in (6, 7)]
+                 + [_record("gap", "cfpp", 1 if i else 0, row_length=22.0, failures=[] if i == 0 else [(14.2, "occlusion")])
+                    for i in range(15)]
+                 + [_record("gap", "crow", 0 if i < 8 else 1, row_length=22.0,
+                            failures=[] if i < 8 else [(12.0, "perception")]) for i in range(15)])
+    plain = ([_record("field", m, 0) for m in ("cfpp", "crow")]
+             + [_record("gap", m, 0, row_length=22.0) for m in ("cfpp", "crow") for _ in range(15)])
+    scores = {"plain": score_level(plain, gap=gap), "paperlike": score_level(paperlike, gap=gap)}
+    f = scores["paperlike"]["figures"]
+    assert f["field_collisions_per_row/cfpp"] == pytest.approx(5.0) and f["field_collisions_per_row/crow"] == pytest.approx(6.5)
+    assert f["gap_successes_of_15/cfpp"] == 1 and f["gap_successes_of_15/crow"] == 8
+    assert f["semantic_share/cfpp"] == 1.0 and f["gap_failures_inside_share/cfpp"] == 1.0
+    assert scores["paperlike"]["all_in_band"] and not scores["plain"]["all_in_band"]
+    assert pick_level(scores) == "paperlike"
+
+
+@pytest.mark.slow
+def test_calibrate_field_runs_end_to_end_on_a_reduced_configuration(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    out = tmp_path / "calib"
+    proc = subprocess.run([sys.executable, str(ROOT / "recipes" / "calibrate_field.py"), "methods=[cfpp,crow]",
+                           "field_runs=1", "gap_runs=1", "row_length=4", "workers=1", "+perception.cfpp=analytic",
+                           "levels=[{name: plain, overrides: {}}, {name: canopy, overrides: {canopy: {closure: 1.0}}}]",
+                           f"out={out}"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads((out / "calibration.json").read_text())
+    assert set(result["levels"]) == {"plain", "canopy"} and result["chosen"] in result["levels"]
+    assert result["levels"]["plain"]["runs"] == 6  # flowering, harvested and gap, for each method
+    assert result["provenance"]["config"]["levels"][1]["overrides"] == {"canopy": {"closure": 1.0}}
+    assert (out / "calibration.png").stat().st_size > 10_000 and "| level | target |" in (out / "calibration.md").read_text()

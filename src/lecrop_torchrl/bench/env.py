@@ -1,4 +1,5 @@
-"""``bench.py section=env``: env steps/s, single and batched, with analytic heatmaps and with pixels."""
+"""``bench.py section=env``: env steps/s, single and batched, with analytic heatmaps and with pixels; on the field,
+the camera, the LiDAR and the backbone env in the plain world and with the field-realism overrides ``realism``."""
 
 from __future__ import annotations
 
@@ -51,9 +52,25 @@ def measure(options: dict) -> dict:
             results["steps_per_s"][name] = round(_steps_per_s(env, n, repeats), 1)
         finally:
             env.close()
+    field = options.get("field_scenario", "tasks/field_flowering.yaml")
+    realism = dict(options.get("realism") or {})
+    results.update(field_scenario=field, realism=realism)
+    for world, overrides in (("plain", {}), ("realism", realism)):
+        if world == "realism" and not realism:
+            continue
+        build = partial(make_env, field, max_steps=None, **overrides)
+        for sensor, kw in (("camera", dict(perception="none", pixels=True)), ("lidar", dict(perception="none", lidar=True)),
+                           ("backbone", dict(perception="backbone"))):
+            env = build(**kw)
+            try:
+                results["steps_per_s"][f"field_{sensor}_{world}"] = round(_steps_per_s(env, max(steps // 8, 10), repeats), 1)
+            finally:
+                env.close()
     sps = results["steps_per_s"]
     results["goals"] = {"single_analytic >= 1000": sps["single_analytic"] >= 1000,
                         "single_pixels >= 60": sps["single_pixels_224x320"] >= 60}
+    if "field_camera_realism" in sps:
+        results["goals"]["field_camera_realism >= 20 (one core)"] = sps["field_camera_realism"] >= 20
     return results
 
 

@@ -208,6 +208,8 @@ def test_doubles_and_lean_change_the_stand_not_its_rows():
 def test_auto_exposure_converges_to_its_target_and_saturates():
     exposure = AutoExposure(0.5)
     dark = np.full((8, 8, 3), 40, np.uint8)
+    first = exposure(dark)  # an episode's first frame: the running camera's gain settled on it already
+    assert first.mean() / 255 == pytest.approx(0.5, abs=0.03)
     for _ in range(30):
         out = exposure(dark)
     assert out.mean() / 255 == pytest.approx(0.5, abs=0.01)

@@ -9,7 +9,9 @@ offset: [-0.15, 0.15]         # m
 heading_deg: [-15.0, 15.0]
 pitch_jitter_deg: 3.0
 roll_jitter_deg: 2.0
-light: [0.3, 0.8]
+light: [0.2, 0.8]            # sun and headlight diffuse, drawn per frame
+ambient: [0.15, 0.55]         # headlight ambient per frame (dim under a closed canopy)
+realism: true                 # fields drawn over the realism ranges (canopy, wandering rows, clutter, light, furrows)
 tasks_dir: tasks
 
 defaults:

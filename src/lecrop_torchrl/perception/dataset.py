@@ -45,6 +45,8 @@ class DataConfig:
     pitch_jitter_deg: float = 3.0
     roll_jitter_deg: float = 2.0
     light: tuple = (0.3, 0.8)
+    ambient: tuple = (0.3, 0.55)
+    realism: bool = False  # draw the field-realism fields per field too (canopy, wandering rows, clutter, light)
     tasks_dir: str = "tasks"
 
 
@@ -57,8 +59,8 @@ def condition_of(visibility: np.ndarray, occlusion: np.ndarray) -> np.ndarray:
     return np.where(gap, 1, np.where(occ, 2, 0))
 
 
-def _field_overrides(stage: str, rng: np.random.Generator) -> dict:
-    """Random variations of a stage's scenario for one field."""
+def _field_overrides(stage: str, rng: np.random.Generator, realism: bool = False) -> dict:
+    """Random variations of a stage's scenario for one field (with ``realism``, over the realism fields' ranges too)."""
     over = {
         "row_length": 30.0, "num_rows": 6,
         "random_gaps": {"per_100m": float(rng.uniform(0.0, 12.0)), "length": [1.0, 8.0]},
@@ -69,6 +71,18 @@ def _field_overrides(stage: str, rng: np.random.Generator) -> dict:
         over["occluders"] = {"density": float(rng.uniform(0.0, 0.45)), "size": float(rng.uniform(0.1, 0.2))}
         lo = float(rng.uniform(1.5, 2.0)) if stage == "flowering" else float(rng.uniform(0.25, 0.5))
         over["plant_height"] = [lo, lo + (0.6 if stage == "flowering" else 0.4)]
+    if realism and stage != "cylinders":
+        u = rng.uniform
+        over["canopy"] = {"closure": float(u(0.0, 1.4)) if rng.random() < 0.85 else 0.0,
+                          "leaves_per_plant": int(rng.integers(2, 5)), "height": [float(u(0.2, 0.5)), float(u(0.9, 1.6))]}
+        over["planting"] = {"drift_amplitude": float(u(0.0, 0.25)), "drift_wavelength": float(u(12.0, 60.0)),
+                            "lean_deg": float(u(0.0, 15.0)), "lodged_prob": float(u(0.0, 0.05)),
+                            "double_prob": float(u(0.0, 0.15)), "missing_cluster": float(u(1.0, 5.0))}
+        over["ground_cover"] = {"weeds_per_m2": float(u(0.0, 4.0)), "residue_per_m2": float(u(0.0, 3.0))}
+        over["terrain"] = {"roughness": float(u(0.0, 0.008)), "bump_height": float(u(0.0, 0.03)),
+                           "furrow_depth": float(u(0.0, 0.04)), "rut_depth": float(u(0.0, 0.03))}
+        over["light"] = {"sun_elevation_deg": float(u(25.0, 85.0)), "sun_azimuth_deg": float(u(-180.0, 180.0)),
+                         "flecks_per_m2": float(u(0.0, 3.0)), "exposure_target": float(u(0.35, 0.5)) if rng.random() < 0.7 else 0.0}
     return over
 
 
@@ -122,7 +136,7 @@ def render_dataset(cfg: DataConfig, make_env: EnvFactory) -> Path:
 def _render_field(cfg: DataConfig, make_env: EnvFactory, stage: str, rng: np.random.Generator, count: int, bar,
                   overrides: dict | None = None) -> dict:
     """Render ``count`` frames of one field of ``stage``; ``overrides`` replace the drawn scenario variations."""
-    variations = {**_field_overrides(stage, rng), **(overrides or {})}
+    variations = {**_field_overrides(stage, rng, cfg.realism), **(overrides or {})}
     env = make_env(Path(cfg.tasks_dir) / STAGE_SCENARIOS[stage], perception="none", pixels=True,
                    seed=int(rng.integers(0, 2**31 - 1)), max_steps=None, **variations)
     base = env.base_env
@@ -133,7 +147,7 @@ def _render_field(cfg: DataConfig, make_env: EnvFactory, stage: str, rng: np.ran
                     rng.uniform(-1, 1) * cfg.roll_jitter_deg)
         physics.model.light_diffuse[0] = rng.uniform(*cfg.light)
         physics.model.vis.headlight.diffuse[:] = rng.uniform(*cfg.light)
-        physics.model.vis.headlight.ambient[:] = rng.uniform(0.3, 0.55)
+        physics.model.vis.headlight.ambient[:] = rng.uniform(*cfg.ambient)
         td = env.reset(spawn_x=float(rng.uniform(1.0, base.scenario.row_length - 3.0)),
                        spawn_offset=float(rng.uniform(*cfg.offset)),
                        spawn_heading=math.radians(rng.uniform(*cfg.heading_deg)))

@@ -80,7 +80,7 @@ def calibrate(cfg: DictConfig) -> dict:
         gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
         jobs = level_jobs(overrides, root=str(ROOT), methods=list(cfg.methods), field_runs=int(cfg.field_runs),
                           gap_runs=int(cfg.gap_runs), row_length=cfg.row_length, seed=int(cfg.seed),
-                          perception=perception, max_steps=int(cfg.max_steps_per_run))
+                          perception=perception, max_steps=int(cfg.max_steps_per_run), backbone=cfg.backbone)
         cache = out / "runs" / level["name"]
         cache.mkdir(parents=True, exist_ok=True)
         records = run_jobs(jobs, backend="serial" if int(cfg.workers) <= 1 else "process", workers=int(cfg.workers),

@@ -57,7 +57,7 @@ def run_experiments(cfg: DictConfig) -> dict:
         jobs += jobs_for(e, root=str(ROOT), runs=int(cfg.runs[EXPERIMENTS[e][2]]), seed=int(cfg.seed),
                          overrides=overrides, methods=methods.get(e), perception=cfg.perception,
                          max_steps=int(cfg.max_steps_per_run), agent=agent,
-                         agent_options=OmegaConf.to_container(cfg.agent_options))
+                         agent_options=OmegaConf.to_container(cfg.agent_options), backbone=cfg.backbone)
     commit = git_commit(short=True)  # the code that runs the jobs, read before a long run's later commits
     t0 = time.time()
     cache = run_cache(Path(cfg.out_dir) / "runs", resume=bool(cfg.resume))

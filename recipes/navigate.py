@@ -49,7 +49,8 @@ def navigate(cfg: DictConfig) -> dict:
     options = tuple(sorted(options.items()))
     jobs = [Job("navigate", cfg.method, str(cfg.scenario), i, cfg.seed + i, scenario.lanes[i % len(scenario.lanes)],
                 -1 if (cfg.alternate_direction and i % 2) else 1, tuple(sorted(overrides.items())), perception,
-                int(cfg.max_steps_per_run), agent, options=options, rrd=parts[i], threads=int(cfg.threads))
+                int(cfg.max_steps_per_run), agent, options=options, rrd=parts[i], threads=int(cfg.threads),
+                backbone=cfg.backbone)
             for i in range(cfg.runs)]
     t0 = time.time()
     try:

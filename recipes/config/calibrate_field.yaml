@@ -8,6 +8,7 @@ seed: 0
 workers: 2
 max_steps_per_run: 20000
 perception: {}          # per-method perception override, e.g. {cfpp: analytic} (default: each method's own)
+backbone: null          # RowFollowNet weights for backbone perception (null: checkpoints/rowfollownet)
 out: outputs/calibrate_field
 levels:
   - name: plain

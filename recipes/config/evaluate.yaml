@@ -8,6 +8,7 @@ methods: {}               # per experiment, e.g. +methods.gap=[cfpp,lecropfollow
 perception: null          # force one perception for every method (default: each method's own)
 agent_checkpoint: null    # an agent checkpoint for the lecropfollow* methods (default: the shipped one)
 agent_options: {}         # their policy options, e.g. +agent_options.choice=mean (the paper's elite mean)
+backbone: null            # RowFollowNet weights for backbone perception (null: checkpoints/rowfollownet)
 overrides: {}             # scenario fields for every experiment (CI: +overrides.row_length=...)
 backend: process          # serial | process | ray
 workers: 2                # worker processes / Ray CPUs (one run per core)

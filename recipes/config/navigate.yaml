@@ -5,6 +5,7 @@ runs: 3
 seed: 0
 out: outputs/navigate
 perception: null          # null: the method's own (oracle: none; learned methods: backbone)
+backbone: null            # RowFollowNet weights for backbone perception (null: checkpoints/rowfollownet)
 alternate_direction: true # odd runs drive the row the other way
 max_steps_per_run: 20000  # guard against a stuck robot
 threads: 1                # torch and Mesa threads per run (the backbone, the planner, the renderer)

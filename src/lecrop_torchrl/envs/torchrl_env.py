@@ -128,7 +128,8 @@ def _mix_seed(scenario_seed: int, seed: int) -> int:
 
 
 def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", pixels: bool = False,
-             lidar: bool = False, seed: int = 0, device: str | torch.device = "cpu", **overrides: Any) -> TransformedEnv:
+             lidar: bool = False, seed: int = 0, device: str | torch.device = "cpu",
+             backbone: str | Path | None = None, **overrides: Any) -> TransformedEnv:
     """The crop-row env with perception transforms.
 
     Args:
@@ -137,6 +138,8 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
             RowFollowNet on rendered pixels) or ``"none"`` (no heatmap, no ``observation``).
         pixels: also return the 224x320 camera image as ``pixels``.
         lidar: also return LiDAR ranges as ``lidar``.
+        backbone: RowFollowNet weights (a folder or ``model.pt``) for ``perception="backbone"``; default the
+            shipped ones (``lecrop_torchrl.paths.BACKBONE_DIR``).
         seed: env seed, mixed with the scenario's own seed.
         overrides: scenario fields (e.g. ``row_length=10``) and env options (``lane``, ``direction``,
             ``max_steps`` (None: no step limit), ``v_target``, ``grace_steps``, ``max_distance``).
@@ -161,7 +164,7 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         scenario = load_scenario(scenario, **overrides)
     transforms = []
     if perception == "backbone":
-        transforms.append(backbone_transform(device=device))  # raises a clear error until weights exist
+        transforms.append(backbone_transform(backbone, device=device))  # a clear error where no weights exist
         pixels_needed = True
     else:
         pixels_needed = pixels

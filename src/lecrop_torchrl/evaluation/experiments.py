@@ -59,12 +59,13 @@ class Job:
     options: tuple[tuple[str, Any], ...] = ()  # further keyword options of the method's policy factory
     rrd: str | None = None  # record this run to a rerun file (one part for :func:`~lecrop_torchrl.viz.rerun_log.merge_runs`)
     threads: int = 1  # torch and Mesa (llvmpipe) threads
+    backbone: str | None = None  # RowFollowNet weights for backbone perception (None: the shipped ones)
 
 
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
              methods: Iterable[str] | None = None, perception: str | None = None,
              max_steps: int = 20000, agent: str | None = None,
-             agent_options: dict[str, Any] | None = None) -> list[Job]:
+             agent_options: dict[str, Any] | None = None, backbone: str | None = None) -> list[Job]:
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
 
     With several scenario files (the gap's two stages), runs take them in turn by pairs (``F F H H F ...``), so
@@ -89,7 +90,7 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
             k = (i // 2) % len(paths)
             out.append(Job(experiment, method, paths[k], i, seed + i, scenarios[k].lanes[i % len(scenarios[k].lanes)],
                            -1 if i % 2 else 1, ov, perception, int(max_steps),
-                           agent if learned else None, agent_opts if learned else ()))
+                           agent if learned else None, agent_opts if learned else (), backbone=backbone))
     return out
 
 
@@ -151,7 +152,8 @@ def run_job(job: Job) -> dict[str, Any]:
     scenario = load_scenario(job.scenario, **dict(job.overrides))
     perception = job_perception(job)
     env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=job.seed, lane=job.lane,
-                   direction=job.direction, max_steps=None, pixels=job.rrd is not None and perception != "none")
+                   direction=job.direction, max_steps=None, pixels=job.rrd is not None and perception != "none",
+                   backbone=job.backbone)
     with contextlib.ExitStack() as stack:
         on_step = None
         if job.rrd is not None:
@@ -192,7 +194,9 @@ def job_weights(job: Job) -> list[Path]:
     """The weight files ``job`` reads: the backbone's for backbone perception, the agent's for LeCropFollow."""
     from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
 
-    files = sorted(BACKBONE_DIR.glob("*.pt")) if job_perception(job) == "backbone" else []
+    backbone = Path(job.backbone) if job.backbone else BACKBONE_DIR
+    backbone = backbone if backbone.is_dir() else backbone.parent
+    files = sorted(backbone.glob("*.pt")) if job_perception(job) == "backbone" else []
     if job.method.startswith("lecropfollow"):
         files.append(Path(job.agent) if job.agent else AGENT_CHECKPOINT)
     return files
@@ -227,7 +231,7 @@ def _job_key(job: Job) -> dict[str, Any]:
     from lecrop_torchrl.envs.crop_row import dynamics_digest
 
     key = dataclasses.asdict(dataclasses.replace(job, options=_run_options(job)))
-    for name, default in (("agent", None), ("options", ()), ("threads", 1)):
+    for name, default in (("agent", None), ("options", ()), ("threads", 1), ("backbone", None)):
         if key[name] == default:
             del key[name]  # the defaults keep the keys of runs stored before these fields existed
     del key["rrd"]  # where a recording goes does not change the run

@@ -19,6 +19,7 @@ CONTROL_TIMESTEP = 0.05  # 20 Hz
 V_RANGE = (0.1, 1.0)  # m/s
 OMEGA_RANGE = (-0.9, 0.9)  # rad/s
 FILTER_NEW = 0.3  # a~_t = 0.3 a_t + 0.7 a~_{t-1}
+REST_COMMAND = (V_RANGE[0], 0.0)  # the filter's state after a reset: slowest speed, no turn
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,3 +75,12 @@ def unscale_action(cmd: np.ndarray) -> np.ndarray:
     a0 = 2.0 * (cmd[..., 0] - V_RANGE[0]) / (V_RANGE[1] - V_RANGE[0]) - 1.0
     a1 = 2.0 * (cmd[..., 1] - OMEGA_RANGE[0]) / (OMEGA_RANGE[1] - OMEGA_RANGE[0]) - 1.0
     return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
+
+
+def filter_command(command: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """The paper's command filter: ``c_t = 0.3 scale(a_t) + 0.7 c_{t-1}`` in physical units (v, omega).
+
+    ``command`` is the filter's state (start from :data:`REST_COMMAND`), ``action`` the normalised action;
+    the simulator applies it before every physics step and the robot-side controller before every command.
+    """
+    return FILTER_NEW * scale_action(action) + (1.0 - FILTER_NEW) * np.asarray(command, float)

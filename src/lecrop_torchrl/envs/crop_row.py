@@ -36,10 +36,11 @@ from lecrop_torchrl.robot import (
     CONTROL_TIMESTEP,
     FILTER_NEW,
     OMEGA_RANGE,
+    REST_COMMAND,
     ROBOT,
     V_RANGE,
     RobotSpec,
-    scale_action,
+    filter_command,
     unscale_action,
 )
 
@@ -262,7 +263,7 @@ class CropRow(base.Task):
         self._streamer.update(physics, x, d, force=True)
         self.start_along = along
         self.steps = 0
-        self.cmd = np.array([V_RANGE[0], 0.0])  # filtered command: at rest, no turn
+        self.cmd = np.array(REST_COMMAND)  # filtered command: at rest, no turn
         self.prev_cmd = self.cmd.copy()
         self.collision_kind = 0
 
@@ -276,7 +277,7 @@ class CropRow(base.Task):
 
     def before_step(self, action, physics: Physics):
         self.prev_cmd = self.cmd
-        self.cmd = FILTER_NEW * scale_action(action) + (1.0 - FILTER_NEW) * self.cmd
+        self.cmd = filter_command(self.cmd, action)
         physics.set_wheel_command(*self.cmd)
 
     def after_step(self, physics: Physics):

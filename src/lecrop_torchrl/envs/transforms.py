@@ -18,11 +18,9 @@ from lecrop_torchrl.perception.analytic import (
     surrogate_params,
 )
 from lecrop_torchrl.perception.heatmap_transform import HeatmapTransform
+from lecrop_torchrl.perception.observation import HEATMAP_OBS_SCALE, OBSERVATION_SIZE, heatmap_observation
 
-HEATMAP_OBS_SCALE = HEATMAP_SHAPE[1] * HEATMAP_SHAPE[2] / 100.0
-"""The observation carries ``heatmap * 44.8``: a linear rescaling (nothing of the distribution is lost) that
-puts a sharp peak near 3.6 and a uniform channel at 0.01, a range an MLP encoder takes well."""
-OBSERVATION_SIZE = int(np.prod(HEATMAP_SHAPE)) + 2
+__all__ = ["HEATMAP_OBS_SCALE", "OBSERVATION_SIZE", "AnalyticHeatmap", "ObservationVector", "backbone_transform"]
 
 _ANALYTIC_IN = [("info", "keypoints"), ("info", "outer_keypoints"), ("info", "visibility"), ("info", "occlusion"),
                 ("info", "noise_seed")]
@@ -51,7 +49,8 @@ class AnalyticHeatmap(HeatmapTransform):
 
 
 class ObservationVector(Transform):
-    """``observation`` = [flatten(heatmap) * HEATMAP_OBS_SCALE, prev_action] (13442 floats, the paper's o_t).
+    """``observation`` = [flatten(heatmap) * HEATMAP_OBS_SCALE, prev_action] (13442 floats, the paper's o_t;
+    :func:`~lecrop_torchrl.perception.observation.heatmap_observation`, shared with the robot-side controller).
 
     Written as one transform because ``FlattenObservation`` + ``CatTensors`` would either keep a second,
     flattened copy of the heatmap in every frame or delete ``prev_action``, which the policies read."""
@@ -60,9 +59,7 @@ class ObservationVector(Transform):
         super().__init__(in_keys=["heatmap", "prev_action"], out_keys=["observation"])
 
     def _call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        heatmap = tensordict.get("heatmap")
-        flat = heatmap.flatten(-3) * HEATMAP_OBS_SCALE
-        tensordict.set("observation", torch.cat([flat, tensordict.get("prev_action").to(flat.dtype)], -1))
+        tensordict.set("observation", heatmap_observation(tensordict.get("heatmap"), tensordict.get("prev_action")))
         return tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:

@@ -29,6 +29,27 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)  # the usual RGB statistics; the net is tr
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+def preprocess_images(images: torch.Tensor, input_size: tuple[int, int], mean: torch.Tensor | None = None,
+                      std: torch.Tensor | None = None) -> torch.Tensor:
+    """[B,H,W,3] or [B,3,H,W] uint8/float -> normalised float [B,3,h,w] at ``input_size`` (area resize).
+
+    RowFollowNet's own pre-processing, as a function so that a runtime without the torch network (the ONNX
+    backbone of :mod:`lecrop_torchrl.deploy`) feeds it the same input. ``mean`` / ``std`` default to the
+    ImageNet statistics the net is trained with.
+    """
+    mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1) if mean is None else mean
+    std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1) if std is None else std
+    x = images
+    if x.shape[-1] == 3 and x.shape[-3] != 3:
+        x = x.movedim(-1, -3)
+    x = x.float()
+    if images.dtype == torch.uint8:
+        x = x / 255.0
+    if tuple(x.shape[-2:]) != tuple(input_size):
+        x = F.interpolate(x, size=tuple(input_size), mode="area")
+    return (x - mean) / std
+
+
 class BasicBlock(nn.Module):
     """Two 3x3 convs with batch norm and an identity (or 1x1 projected) shortcut."""
 
@@ -89,15 +110,7 @@ class RowFollowNet(nn.Module):
 
     def preprocess(self, images: torch.Tensor) -> torch.Tensor:
         """[B,H,W,3] or [B,3,H,W] uint8/float -> normalised float [B,3,h,w] at the net's input size."""
-        x = images
-        if x.shape[-1] == 3 and x.shape[-3] != 3:
-            x = x.movedim(-1, -3)
-        x = x.float()
-        if images.dtype == torch.uint8:
-            x = x / 255.0
-        if tuple(x.shape[-2:]) != self.input_size:
-            x = F.interpolate(x, size=self.input_size, mode="area")
-        return (x - self.mean) / self.std
+        return preprocess_images(images, self.input_size, self.mean, self.std)
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised input [B,3,h,w] -> logits [B,3,56,80]."""

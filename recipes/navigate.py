@@ -7,7 +7,9 @@ Methods: ``lecropfollow``, ``lecropfollow_h1``, ``lecropfollow_prior`` (the ship
 ``checkpoints/lecropfollow/agent.pt``; another with ``+method_options.checkpoint=<path>``), ``oracle``,
 ``cfpp``, ``cfpp_sampling``, ``crow``. Writes ``<out>/summary.json`` (per-run collisions, max distance
 without collision, distance, failures; mean collisions, success rate) and ``<out>/trajectory.png``,
-optionally a rerun recording (``rrd=<path>``: camera, heatmaps, pose, imagined rollouts), and prints a table.
+optionally a rerun recording (``rrd=<path>``: camera, heatmaps, pose, imagined rollouts) and a ROS 2 bag of
+the first run (``bag=<dir>``: camera, odometry, commands; replay it with ``recipes/replay_bag.py``), and prints a
+table.
 """
 
 from __future__ import annotations
@@ -67,11 +69,23 @@ def navigate(cfg: DictConfig) -> dict:
         summary["checkpoint"] = str(agent or AGENT_CHECKPOINT)
         summary["choice"] = dict(options).get("choice", DEFAULT_CHOICE)  # the elite rule the runs executed
     out = write_json_atomic(summary, os.path.join(cfg.out, "summary.json"))
+    if cfg.bag:
+        _record_bag(jobs[0], cfg.bag)
     if cfg.plot:
         _plot(scenario, jobs[0], results, os.path.join(cfg.out, "trajectory.png"))
     _print_table(summary)
     print(f"wrote {out}")
     return summary
+
+
+def _record_bag(job: Job, path: str) -> None:
+    """The first run driven again with the camera on, as a ROS 2 bag (camera, odometry, commands)."""
+    from lecrop_torchrl.deploy.bag import SimRunBag
+    from lecrop_torchrl.evaluation.recording import drive_recorded
+
+    with SimRunBag(path) as bag:
+        drive_recorded(job, bag.add)
+    print(f"wrote {path} ({bag.steps} steps: /camera/image_raw, /odom, /cmd_vel)")
 
 
 def _plot(scenario, first: Job, results, path):

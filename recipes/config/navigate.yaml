@@ -11,6 +11,7 @@ threads: 1                # torch and Mesa threads per run (the backbone, the pl
 workers: 1                # runs driven at once, one worker process each (make demo: 3); results do not depend on it
 plot: true                # <out>/trajectory.png
 rrd: null                 # path of a rerun recording (.rrd) of all runs; open with `rerun <file>`
+bag: null                 # folder of a ROS 2 bag of the first run (camera, odometry, commands); must not exist
 overrides: {}             # scenario fields, e.g. +overrides.row_length=5
 method_options: {}        # passed to the method's policy factory
 

@@ -1,0 +1,145 @@
+"""The exported networks on ``onnxruntime``, behind the interface the MPPI planner calls.
+
+:class:`OnnxNetworks` offers what :class:`~lecrop_torchrl.planning.snapshot.SnapshotNetworks` offers
+(``refresh``, ``encode``, ``step``, ``ended``, ``policy``, ``q_avg_two``), so
+:class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` runs its MPPI loop unchanged on either. Tensors
+cross the boundary as torch CPU tensors (zero-copy numpy views both ways); the random draws (π's noise, the
+two Q members) are made here with torch's RNG in the same order and shapes as the torch networks make
+them, so both runtimes consume the same random stream.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .export import FORMAT, MANIFEST, sha256
+
+__all__ = ["OnnxBackbone", "OnnxError", "OnnxNetworks", "read_manifest"]
+
+
+class OnnxError(RuntimeError):
+    """An ONNX folder is missing, incomplete, corrupt or of another format."""
+
+
+def read_manifest(onnx_dir: str | Path, *, verify: bool = True) -> dict[str, Any]:
+    """The manifest of an export folder; ``verify`` checks every listed file exists with its sha256."""
+    folder = Path(onnx_dir)
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise OnnxError(f"no ONNX export at {folder}: {path} does not exist (write one with recipes/export.py)")
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise OnnxError(f"ONNX manifest {path} is unreadable: {err}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        found = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
+        raise OnnxError(f"ONNX manifest {path} has format {found!r}, expected {FORMAT!r}")
+    if verify:
+        for name, entry in manifest["files"].items():
+            file = folder / entry["file"]
+            if not file.is_file():
+                raise OnnxError(f"ONNX export {folder}: {name} file {file} is missing")
+            if sha256(file) != entry["sha256"]:
+                raise OnnxError(f"ONNX export {folder}: {file} does not match its sha256 in {path}")
+    return manifest
+
+
+def _session(path: Path, threads: int | None):
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    if threads is not None:
+        options.intra_op_num_threads = int(threads)
+        options.inter_op_num_threads = 1
+    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    # one pool per session: spinning workers of a dozen idle sessions would take the cores from the running one
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    try:
+        return ort.InferenceSession(str(path), sess_options=options, providers=["CPUExecutionProvider"])
+    except Exception as err:  # noqa: BLE001 - onnxruntime raises its own error types for a bad graph
+        raise OnnxError(f"onnxruntime cannot load {path}: {err}") from None
+
+
+def _np(x: torch.Tensor) -> np.ndarray:
+    return x.detach().float().contiguous().numpy()
+
+
+class OnnxBackbone:
+    """``backbone.onnx``: normalised image [B, 3, h, w] -> heatmap [B, 3, 56, 80] (torch tensors)."""
+
+    def __init__(self, onnx_dir: str | Path, manifest: dict[str, Any], threads: int | None = None) -> None:
+        self.session = _session(Path(onnx_dir) / manifest["files"]["backbone"]["file"], threads)
+        self.input_size = tuple(manifest["backbone"]["input_size"])
+
+    def __call__(self, image: torch.Tensor) -> torch.Tensor:
+        return torch.from_numpy(self.session.run(["heatmap"], {"image": _np(image)})[0])
+
+
+class OnnxNetworks:
+    """The planner's network calls on onnxruntime sessions of an export folder (see :mod:`.export`)."""
+
+    def __init__(self, onnx_dir: str | Path, manifest: dict[str, Any], threads: int | None = None) -> None:
+        folder = Path(onnx_dir)
+        files = manifest["files"]
+        agent = manifest["agent"]
+        self.num_q = int(agent["num_q"])
+        self.latent_dim = int(agent["signature"]["agent"]["latent_dim"])
+        missing = [n for n in ["encoder", "dynamics", "reward", "pi", *[f"q{i}" for i in range(self.num_q)]]
+                   if n not in files]
+        if agent["episodic"] and "termination" not in files:
+            missing.append("termination")
+        if missing:
+            raise OnnxError(f"ONNX export {folder}: the manifest lists no {missing}")
+        self.sessions = {name: _session(folder / entry["file"], threads)
+                         for name, entry in files.items() if name != "backbone"}
+        self.q = [self.sessions[f"q{i}"] for i in range(self.num_q)]
+        self.term = self.sessions.get("termination")
+
+    def refresh(self) -> None:
+        """Nothing to refresh: the weights live in the graphs."""
+
+    @staticmethod
+    def _run(session, output: str, feeds: dict[str, torch.Tensor], batch: torch.Size) -> torch.Tensor:
+        """Run on 2-D views of ``feeds`` (leading dims ``batch`` flattened); the output reshaped back."""
+        flat = {k: _np(v.reshape(-1, v.shape[-1])) for k, v in feeds.items()}
+        out = session.run([output], flat)[0]
+        return torch.from_numpy(out).reshape(*batch, out.shape[-1])
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        return self._run(self.sessions["encoder"], "latent", {"observation": obs}, obs.shape[:-1])
+
+    def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(d(z, a), r(z, a))``; ``z`` may broadcast against ``a`` (one latent for all samples of an env)."""
+        batch = torch.broadcast_shapes(z.shape[:-1], a.shape[:-1])
+        feeds = {"latent": z.expand(*batch, z.shape[-1]), "action": a.expand(*batch, a.shape[-1])}
+        z_next = self._run(self.sessions["dynamics"], "next_latent", feeds, batch)
+        reward = self._run(self.sessions["reward"], "reward", feeds, batch)
+        return z_next, reward.squeeze(-1)
+
+    def ended(self, z: torch.Tensor) -> torch.Tensor:
+        if self.term is None:
+            return torch.zeros(z.shape[:-1])
+        return (self._run(self.term, "logit", {"latent": z}, z.shape[:-1]).squeeze(-1) > 0).float()
+
+    def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
+        """``π(z)``: a tanh-squashed Gaussian sample (the noise from torch's RNG) or its mean."""
+        flat = {"latent": _np(z.reshape(-1, z.shape[-1]))}
+        mean, std = (torch.from_numpy(o).reshape(*z.shape[:-1], o.shape[-1])
+                     for o in self.sessions["pi"].run(["mean", "std"], flat))
+        if not sample:
+            return torch.tanh(mean)
+        return torch.tanh(mean + torch.randn_like(mean) * std)
+
+    def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """Mean of two random Q members' decoded values (members drawn as the torch planner draws them)."""
+        members = torch.randperm(self.num_q)[:2].tolist()
+        batch = torch.broadcast_shapes(z.shape[:-1], a.shape[:-1])
+        feeds = {"latent": z.expand(*batch, z.shape[-1]), "action": a.expand(*batch, a.shape[-1])}
+        values = [self._run(self.q[m], "value", feeds, batch) for m in members]
+        return ((values[0] + values[1]) / 2).squeeze(-1)

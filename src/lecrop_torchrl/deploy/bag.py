@@ -158,7 +158,8 @@ class BagWriter:
         self._connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
 
-    def _write(self, topic: str, msgtype: str, stamp_ns: int, msg) -> None:
+    def write(self, topic: str, msgtype: str, stamp_ns: int, msg) -> None:
+        """Any message built from :attr:`store`'s types (``msgtype`` e.g. ``'sensor_msgs/msg/Image'``)."""
         conn = self._connections.get(topic)
         if conn is None:
             conn = self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self.store)
@@ -167,7 +168,8 @@ class BagWriter:
         self._writer.write(conn, int(stamp_ns), self.store.serialize_cdr(msg, msgtype))
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def _header(self, stamp_ns: int, frame_id: str):
+    def header(self, stamp_ns: int, frame_id: str):
+        """A ``std_msgs/msg/Header`` at ``stamp_ns``."""
         t = self.store.types
         stamp = t["builtin_interfaces/msg/Time"](sec=int(stamp_ns) // 1_000_000_000, nanosec=int(stamp_ns) % 1_000_000_000)
         return t["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
@@ -178,9 +180,9 @@ class BagWriter:
         if rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"BagWriter.image: expected H x W x 3 uint8, got shape {rgb.shape}")
         h, w = rgb.shape[:2]
-        msg = self.store.types[IMAGE](header=self._header(stamp_ns, frame_id), height=h, width=w, encoding="rgb8",
+        msg = self.store.types[IMAGE](header=self.header(stamp_ns, frame_id), height=h, width=w, encoding="rgb8",
                                       is_bigendian=0, step=3 * w, data=rgb.reshape(-1))
-        self._write(topic, IMAGE, stamp_ns, msg)
+        self.write(topic, IMAGE, stamp_ns, msg)
 
     def compressed_image(self, topic: str, stamp_ns: int, rgb: np.ndarray, *, frame_id: str = "camera",
                          quality: int = 90) -> None:
@@ -189,16 +191,16 @@ class BagWriter:
                                 [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
         if not ok:
             raise ValueError(f"BagWriter.compressed_image: JPEG encoding of a {np.shape(rgb)} frame failed")
-        msg = self.store.types[COMPRESSED](header=self._header(stamp_ns, frame_id), format="jpeg",
+        msg = self.store.types[COMPRESSED](header=self.header(stamp_ns, frame_id), format="jpeg",
                                            data=jpeg.reshape(-1))
-        self._write(topic, COMPRESSED, stamp_ns, msg)
+        self.write(topic, COMPRESSED, stamp_ns, msg)
 
     def twist(self, topic: str, stamp_ns: int, v: float, omega: float) -> None:
         """A planar command as ``geometry_msgs/msg/Twist`` (``linear.x`` = v m/s, ``angular.z`` = omega rad/s)."""
         t = self.store.types
         vec = t["geometry_msgs/msg/Vector3"]
         msg = t[TWIST](linear=vec(x=float(v), y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=float(omega)))
-        self._write(topic, TWIST, stamp_ns, msg)
+        self.write(topic, TWIST, stamp_ns, msg)
 
     def odometry(self, topic: str, stamp_ns: int, pose: Sequence[float], velocity: Sequence[float], *,
                  frame_id: str = "odom", child_frame_id: str = "base_link") -> None:
@@ -215,9 +217,9 @@ class BagWriter:
         twist = t["geometry_msgs/msg/Twist"](linear=vec(x=float(velocity[0]), y=0.0, z=0.0),
                                              angular=vec(x=0.0, y=0.0, z=float(velocity[1])))
         twist_msg = t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov.copy())
-        msg = t[ODOMETRY](header=self._header(stamp_ns, frame_id), child_frame_id=child_frame_id, pose=pose_msg,
+        msg = t[ODOMETRY](header=self.header(stamp_ns, frame_id), child_frame_id=child_frame_id, pose=pose_msg,
                           twist=twist_msg)
-        self._write(topic, ODOMETRY, stamp_ns, msg)
+        self.write(topic, ODOMETRY, stamp_ns, msg)
 
     def close(self) -> Path:
         """Finish the bag and move it to its final name; returns the path."""

@@ -179,7 +179,8 @@ class Controller:
             raise ValueError(f"Controller.step: rgb must be H x W x 3 uint8, got shape {rgb.shape} dtype {rgb.dtype}")
         if rgb.shape[0] < 2 or rgb.shape[1] < 2:
             raise ValueError(f"Controller.step: frame of {rgb.shape[0]} x {rgb.shape[1]} pixels is too small")
-        return torch.from_numpy(np.ascontiguousarray(rgb))[None]
+        rgb = np.ascontiguousarray(rgb)
+        return torch.from_numpy(rgb if rgb.flags.writeable else rgb.copy())[None]  # e.g. a message buffer
 
     @contextlib.contextmanager
     def _random_stream(self):

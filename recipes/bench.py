@@ -22,7 +22,9 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-SECTIONS = ("env", "agent", "backbone", "eval")
+SECTIONS = ("env", "agent", "backbone", "eval", "deploy")
+#: sections whose logic lives in the library (lecrop_torchrl.bench.<section>)
+LIBRARY_SECTIONS = ("deploy",)
 
 
 def _machine() -> dict:
@@ -39,7 +41,8 @@ def main(cfg: DictConfig) -> None:
         if name not in SECTIONS:
             raise SystemExit(f"unknown section {name!r}; choose from {SECTIONS} or 'all'")
         try:
-            module = importlib.import_module(f"bench_{name}")
+            module = importlib.import_module(f"lecrop_torchrl.bench.{name}" if name in LIBRARY_SECTIONS
+                                             else f"bench_{name}")
         except ModuleNotFoundError as err:
             raise SystemExit(f"section {name!r} is not available yet ({err})") from None
         results[name] = module.run(options)

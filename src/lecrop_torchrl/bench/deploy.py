@@ -1,0 +1,113 @@
+"""Bench section ``deploy``: frame in -> command out of :class:`lecrop_torchrl.deploy.Controller` at batch 1.
+
+Times ``Controller.step`` split into pre-processing, backbone and plan (MPPI, the filter included), for the
+torch and the onnxruntime networks, on 1 and 2 threads, for two agent configurations side by side:
+
+* ``shipped``: the shipped checkpoints (``checkpoints/lecropfollow/``, ``checkpoints/rowfollownet/``);
+* ``paper``: the paper's Table I agent (``recipes/config/agent/paper.yaml``, random weights: the cost of a plan
+  does not depend on them) with the shipped backbone.
+
+Frames are synthetic 224 x 320 images (the compute per frame does not depend on the content). Each cell is
+the median over ``deploy_frames`` frames after ``deploy_warmup`` frames; cells run in an interleaved order
+(rounds over all cells) so that drift on a shared machine spreads over all of them.
+
+    python recipes/bench.py section=deploy out=bench_deploy.json
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+__all__ = ["run", "table"]
+
+STAGES = ("preprocess", "backbone", "plan")
+
+
+def _frames(n: int, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:224, 0:320]
+    base = np.stack([xx * 255 / 320, yy * 255 / 224, np.full_like(xx, 90.0)], -1)
+    return [np.clip(base + rng.normal(0, 20, base.shape), 0, 255).astype(np.uint8) for _ in range(n)]
+
+
+def _paper_checkpoint(folder: Path) -> Path:
+    from lecrop_torchrl.paths import ROOT
+    from lecrop_torchrl.perception.observation import OBSERVATION_SIZE
+    from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, save_checkpoint
+
+    spec = yaml.safe_load((ROOT / "recipes" / "config" / "agent" / "paper.yaml").read_text())
+    cfg = AgentConfig.from_dict(spec, where="recipes/config/agent/paper.yaml")
+    torch.manual_seed(0)
+    agent = TdMpc2Agent(cfg, OBSERVATION_SIZE, 2)
+    with torch.no_grad():  # the reward / Q heads start at zero: give them weights so every decode is exercised
+        for p in agent.parameters():
+            if p.dim() == 2 and not p.abs().sum():
+                p.normal_(0, 0.02)
+    return save_checkpoint(folder / "paper_agent.pt", agent)
+
+
+def run(options: dict[str, Any]) -> dict[str, Any]:
+    """Median per-stage latency (ms) and rate (Hz) for every (config, runtime, threads) cell."""
+    from lecrop_torchrl.deploy import Controller
+    from lecrop_torchrl.deploy.export import export_onnx
+    from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
+
+    n = int(options.get("deploy_frames", 30))
+    warmup = int(options.get("deploy_warmup", 5))
+    threads = [int(t) for t in options.get("deploy_threads", [1, 2])]
+    runtimes = list(options.get("deploy_runtimes", ["torch", "onnx"]))
+    configs = list(options.get("deploy_configs", ["shipped", "paper"]))
+    frames = _frames(n + warmup)
+    before = torch.get_num_threads()
+    with tempfile.TemporaryDirectory(prefix="bench_deploy_") as tmp:
+        tmp = Path(tmp)
+        agents = {"shipped": AGENT_CHECKPOINT}
+        if "paper" in configs:
+            agents["paper"] = _paper_checkpoint(tmp)
+        onnx_dirs = {c: export_onnx(tmp / f"onnx_{c}", backbone=BACKBONE_DIR, agent=agents[c]).parent
+                     for c in configs} if "onnx" in runtimes else {}
+        cells = [(c, r, t) for c in configs for r in runtimes for t in threads]
+        controllers = {cell: Controller(BACKBONE_DIR, agents[cell[0]], runtime=cell[1], onnx_dir=onnx_dirs.get(cell[0]),
+                                        seed=0, threads=cell[2]) for cell in cells}
+        samples: dict[tuple, list[list[float]]] = {cell: [] for cell in cells}
+        for i, frame in enumerate(frames):  # rounds: one frame per cell in turn
+            for cell in cells:
+                torch.set_num_threads(cell[2])
+                step = controllers[cell].step(frame)
+                if i >= warmup:
+                    samples[cell].append([step.timings[k] for k in STAGES])
+        params = {c: sum(p.numel() for p in controllers[next(x for x in cells if x[0] == c)].planner.parameters())
+                  for c in configs}
+    torch.set_num_threads(before)
+    rows = []
+    for (config, runtime, t), values in samples.items():
+        ms = np.median(np.array(values) * 1e3, axis=0)
+        total = float(np.median(np.array(values).sum(1) * 1e3))
+        rows.append({"config": config, "runtime": runtime, "threads": t,
+                     **{k: round(float(v), 2) for k, v in zip(STAGES, ms, strict=True)},
+                     "total_ms": round(total, 2), "hz": round(1e3 / total, 1)})
+    return {"frames": n, "warmup": warmup, "cpu": _cpu_model(), "agent_parameters": params, "rows": rows}
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "unknown")
+    except OSError:
+        return "unknown"
+
+
+def table(results: dict[str, Any]) -> str:
+    """The cells as a fixed-width table (median ms per stage, total, Hz)."""
+    lines = [f"deploy: Controller.step at batch 1, median of {results['frames']} frames, CPU {results['cpu']}",
+             f"{'config':<8} {'runtime':<7} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6}"]
+    for r in results["rows"]:
+        lines.append(f"{r['config']:<8} {r['runtime']:<7} {r['threads']:>3} {r['preprocess']:>8.1f} "
+                     f"{r['backbone']:>9.1f} {r['plan']:>8.1f} {r['total_ms']:>8.1f} {r['hz']:>6.1f}")
+    return "\n".join(lines)

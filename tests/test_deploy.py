@@ -242,7 +242,7 @@ def test_export_manifest_records_sources_shapes_and_detects_tampering(onnx_dir, 
     assert manifest["sources"]["backbone"]["sha256"] == sha256(BACKBONE_DIR / "model.pt")
     assert manifest["opset"] == 17 and "commit" in manifest["provenance"]
     files = manifest["files"]
-    assert {"backbone", "encoder", "dynamics", "reward", "pi", "termination", "q0", "q4"} <= set(files)
+    assert {"backbone", "encoder", "dynamics", "reward", "pi", "termination", "step", "q0", "q4"} <= set(files)
     assert files["backbone"]["outputs"]["heatmap"] == ["batch", 3, 56, 80]
     assert files["encoder"]["inputs"]["observation"] == ["batch", 13442]
     import onnx

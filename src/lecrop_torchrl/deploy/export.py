@@ -12,6 +12,8 @@ file                      inputs                                              ou
 ``termination.onnx``      ``latent``                                          ``logit`` [B, 1] (episodic only)
 ``pi.onnx``               ``latent``                                          ``mean``, ``std`` [B, A]
 ``q<i>.onnx``             ``latent``, ``action``                              ``value`` [B, 1] (decoded)
+``step.onnx``             ``latent``, ``action``                              ``next_latent``, ``reward``,
+                                                                              ``logit`` (d, r, c in one graph)
 ========================  ==================================================  ==============================
 
 The batch dimension ``B`` is dynamic. The networks are re-expressed with plain operators before tracing:
@@ -171,6 +173,24 @@ class _Backbone(nn.Module):
         return logits.flatten(-2).softmax(-1).view_as(logits)
 
 
+class _Step(nn.Module):
+    """One imagined step in one graph: ``(latent, action) -> (next_latent, reward, termination logit of next_latent)``.
+
+    The planner's inner loop calls d, r and c on the same inputs in a row; one session call instead of three
+    shares the concatenated input and saves two calls' overhead per step. Without a termination head the logit
+    output is a constant −1 (never ended)."""
+
+    def __init__(self, dynamics: _Dynamics, reward: _Decoded, termination: nn.Sequential | None) -> None:
+        super().__init__()
+        self.dyn, self.rew, self.term = dynamics.net, reward, termination
+
+    def forward(self, latent: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        z_next = self.dyn(torch.cat([latent, action], dim=-1))
+        reward = self.rew(latent, action)
+        logit = self.term(z_next) if self.term is not None else -torch.ones_like(reward)
+        return z_next, reward, logit
+
+
 def plain_networks(agent: TdMpc2Agent) -> dict[str, nn.Module]:
     """The agent's networks as plain-operator modules (what is exported), by file stem."""
     q = agent.q_ensemble
@@ -189,6 +209,7 @@ def plain_networks(agent: TdMpc2Agent) -> dict[str, nn.Module]:
     for m in range(q.num_q):
         member = _plain(children, lambda name, kind, m=m: params[name, kind][m])
         nets[f"q{m}"] = _Decoded(member, vmin, vmax, bins)
+    nets["step"] = _Step(nets["dynamics"], nets["reward"], nets.get("termination"))
     return {k: v.eval() for k, v in nets.items()}
 
 
@@ -250,6 +271,8 @@ def export_onnx(out_dir: str | Path, *, backbone: str | Path = BACKBONE_DIR, age
                 args, ins, outs = (z,), ["latent"], ["mean", "std"]
             elif name == "termination":
                 args, ins, outs = (z,), ["latent"], ["logit"]
+            elif name == "step":
+                args, ins, outs = (z, a), ["latent", "action"], ["next_latent", "reward", "logit"]
             else:  # reward, q<i>
                 args, ins, outs = (z, a), ["latent", "action"], ["reward" if name == "reward" else "value"]
             files[name] = _export(net, args, out / f"{name}.onnx", ins, outs, opset)

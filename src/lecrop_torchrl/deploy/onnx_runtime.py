@@ -90,16 +90,15 @@ class OnnxNetworks:
         agent = manifest["agent"]
         self.num_q = int(agent["num_q"])
         self.latent_dim = int(agent["signature"]["agent"]["latent_dim"])
-        missing = [n for n in ["encoder", "dynamics", "reward", "pi", *[f"q{i}" for i in range(self.num_q)]]
-                   if n not in files]
-        if agent["episodic"] and "termination" not in files:
-            missing.append("termination")
+        missing = [n for n in ["encoder", "step", "pi", *[f"q{i}" for i in range(self.num_q)]] if n not in files]
         if missing:
             raise OnnxError(f"ONNX export {folder}: the manifest lists no {missing}")
         self.sessions = {name: _session(folder / entry["file"], threads)
                          for name, entry in files.items() if name != "backbone"}
         self.q = [self.sessions[f"q{i}"] for i in range(self.num_q)]
-        self.term = self.sessions.get("termination")
+        self.episodic = bool(agent["episodic"])
+        # ``step`` computes c(d(z, a)) with d and r; the planner asks ``ended`` of that latent next: kept here
+        self._ended: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def refresh(self) -> None:
         """Nothing to refresh: the weights live in the graphs."""
@@ -115,17 +114,24 @@ class OnnxNetworks:
         return self._run(self.sessions["encoder"], "latent", {"observation": obs}, obs.shape[:-1])
 
     def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(d(z, a), r(z, a))``; ``z`` may broadcast against ``a`` (one latent for all samples of an env)."""
+        """``(d(z, a), r(z, a))`` (one ``step.onnx`` call, which also evaluates c on the next latent);
+        ``z`` may broadcast against ``a`` (one latent for all samples of an env)."""
         batch = torch.broadcast_shapes(z.shape[:-1], a.shape[:-1])
-        feeds = {"latent": z.expand(*batch, z.shape[-1]), "action": a.expand(*batch, a.shape[-1])}
-        z_next = self._run(self.sessions["dynamics"], "next_latent", feeds, batch)
-        reward = self._run(self.sessions["reward"], "reward", feeds, batch)
-        return z_next, reward.squeeze(-1)
+        flat = {"latent": _np(z.expand(*batch, z.shape[-1]).reshape(-1, z.shape[-1])),
+                "action": _np(a.expand(*batch, a.shape[-1]).reshape(-1, a.shape[-1]))}
+        z_next, reward, logit = (torch.from_numpy(o) for o in
+                                 self.sessions["step"].run(["next_latent", "reward", "logit"], flat))
+        z_next = z_next.reshape(*batch, z_next.shape[-1])
+        self._ended = (z_next, (logit.reshape(batch) > 0).float())
+        return z_next, reward.reshape(batch)
 
     def ended(self, z: torch.Tensor) -> torch.Tensor:
-        if self.term is None:
+        """1.0 where the termination head says "ended" (logit > 0); zeros for a non-episodic agent."""
+        if not self.episodic:
             return torch.zeros(z.shape[:-1])
-        return (self._run(self.term, "logit", {"latent": z}, z.shape[:-1]).squeeze(-1) > 0).float()
+        if self._ended is not None and self._ended[0] is z:  # the latent the last ``step`` returned
+            return self._ended[1]
+        return (self._run(self.sessions["termination"], "logit", {"latent": z}, z.shape[:-1]).squeeze(-1) > 0).float()
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
         """``π(z)``: a tanh-squashed Gaussian sample (the noise from torch's RNG) or its mean."""

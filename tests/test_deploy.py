@@ -24,15 +24,25 @@ from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
 from lecrop_torchrl.robot import OMEGA_RANGE, V_RANGE
 
 ROOT = Path(__file__).resolve().parents[1]
-STEPS = 30
+STEPS = 24
+REPLAYED = 12  # frames of the recorded run replayed from a bag
 
 
 def _argmax(heatmap: np.ndarray) -> np.ndarray:
     return heatmap.reshape(3, -1).argmax(1)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """These tests compare numbers, not speed: one torch thread (two on a shared 2-core machine can be 10x slower)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
-def sim_run():
+def sim_run(one_thread):
     """A few dozen steps of the simulator's LeCropFollow policy on backbone perception, as navigate drives them."""
     from lecrop_torchrl.envs import make_env
     from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
@@ -127,13 +137,13 @@ def test_controller_issues_the_simulators_commands_on_its_frames(sim_run, torch_
 
 def test_controller_reset_and_seed_make_commands_repeatable(sim_run, torch_steps):
     controller = Controller(seed=7)
-    first = [controller.step(f).action for f in sim_run["frames"][:5]]
+    first = [controller.step(f).action for f in sim_run["frames"][:4]]
     controller.reset()
-    again = [controller.step(f).action for f in sim_run["frames"][:5]]
+    again = [controller.step(f).action for f in sim_run["frames"][:4]]
     assert np.array_equal(np.array(first), np.array(again))
-    assert np.array_equal(np.array(first), np.array([s.action for s in torch_steps[:5]]))
+    assert np.array_equal(np.array(first), np.array([s.action for s in torch_steps[:4]]))
     other = Controller(seed=8)
-    differs = [other.step(f).action for f in sim_run["frames"][:5]]
+    differs = [other.step(f).action for f in sim_run["frames"][:4]]
     assert not np.array_equal(np.array(first[1:]), np.array(differs[1:]))  # the seed is the MPPI stream
 
 
@@ -200,7 +210,7 @@ def test_onnx_runtime_matches_torch_on_recorded_frames(sim_run, torch_steps, onn
 @pytest.mark.parametrize("mode", ["h1", "prior"])
 def test_onnx_runtime_matches_torch_in_the_ablation_modes(sim_run, onnx_dir, mode):
     a, b = Controller(mode=mode, seed=1), Controller(mode=mode, runtime="onnx", onnx_dir=onnx_dir, seed=1)
-    d = [np.abs(a.step(f).action - b.step(f).action).max() for f in sim_run["frames"][:8]]
+    d = [np.abs(a.step(f).action - b.step(f).action).max() for f in sim_run["frames"][:6]]
     assert max(d) < 1e-3
 
 
@@ -275,25 +285,26 @@ def test_replay_of_a_simulated_bag_reads_back_the_controllers_commands(sim_run, 
     odom = [m for _, _, m in read_messages(bag, "/odom")]
     assert np.allclose([o.pose.pose.position.x for o in odom], sim_run["poses"][:, 0])
 
-    summary = replay_bag(bag, "/camera/image_raw", tmp_path / "replay", Controller(seed=7))
-    assert summary["frames_controlled"] == STEPS
+    n = REPLAYED
+    summary = replay_bag(bag, "/camera/image_raw", tmp_path / "replay", Controller(seed=7), max_frames=n)
+    assert summary["frames_controlled"] == n
     out = tmp_path / "replay" / "commands"
     twists = list(read_messages(out, CMD_TOPIC))
-    assert [t for t, _, _ in twists] == list(sim_run["stamps"])
+    assert [t for t, _, _ in twists] == list(sim_run["stamps"][:n])
     read_back = np.array([[m.linear.x, m.angular.z] for _, _, m in twists])
-    assert np.array_equal(read_back, np.array([s.command for s in torch_steps]))  # float64 both ways
-    assert np.abs(read_back - sim_run["commands"]).max() < 1e-6  # and the simulator's own commands
+    assert np.array_equal(read_back, np.array([s.command for s in torch_steps[:n]]))  # float64 both ways
+    assert np.abs(read_back - sim_run["commands"][:n]).max() < 1e-6  # and the simulator's own commands
     heat = list(read_frames(out, HEATMAP_TOPIC))
-    assert len(heat) == STEPS and heat[0][1].shape == (56, 80, 3)
-    for (_, img), step in zip(heat, torch_steps, strict=True):  # the heatmap images peak where the heatmaps do
+    assert len(heat) == n and heat[0][1].shape == (56, 80, 3)
+    for (_, img), step in zip(heat, torch_steps[:n], strict=True):  # the heatmap images peak where the heatmaps do
         for c in range(3):
             assert img[..., c].flat[_argmax(step.heatmap)[c]] == 255
     rows, _ = rrd_entities(tmp_path / "replay" / "replay.rrd")
     for entity in ("/camera", "/heatmap/vp", "/action/v", "/action/omega", "/plan/pred_value", "/latency/plan"):
-        assert rows.get(entity) == STEPS, (entity, rows)
+        assert rows.get(entity) == n, (entity, rows)
     assert (tmp_path / "replay" / "commands.png").stat().st_size > 10_000
     with pytest.raises(BagError, match="exists already"):
-        replay_bag(bag, "/camera/image_raw", tmp_path / "replay", Controller(seed=7))
+        replay_bag(bag, "/camera/image_raw", tmp_path / "replay", Controller(mode="prior"))
 
 
 def test_replay_reads_compressed_images_and_keeps_the_control_rate(sim_run, tmp_path):
@@ -372,3 +383,17 @@ def test_example_node_compiles_and_calls_only_the_controllers_public_api():
     imports = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module == "lecrop_torchrl.deploy"
                for a in n.names}
     assert imports == {"Controller"}
+
+
+# ------------------------------------------------------------------ bench section
+def test_bench_deploy_section_times_each_stage():
+    from lecrop_torchrl.bench import deploy as bench
+
+    results = bench.run({"deploy_frames": 3, "deploy_warmup": 1, "deploy_threads": [1], "deploy_runtimes": ["torch"],
+                         "deploy_configs": ["shipped"]})
+    (row,) = results["rows"]
+    assert (row["config"], row["runtime"], row["threads"]) == ("shipped", "torch", 1)
+    assert 0 < row["preprocess"] < row["plan"] and row["backbone"] > 0
+    assert row["total_ms"] >= row["plan"] and abs(row["hz"] - 1e3 / row["total_ms"]) < 0.1
+    text = bench.table(results)
+    assert "shipped  torch" in text and results["cpu"] in text

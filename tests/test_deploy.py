@@ -211,6 +211,7 @@ def test_onnx_runtime_matches_torch_on_recorded_frames(sim_run, torch_steps, onn
 def test_onnx_runtime_matches_torch_in_the_ablation_modes(sim_run, onnx_dir, mode):
     a, b = Controller(mode=mode, seed=1), Controller(mode=mode, runtime="onnx", onnx_dir=onnx_dir, seed=1)
     d = [np.abs(a.step(f).action - b.step(f).action).max() for f in sim_run["frames"][:6]]
+    print(f"onnx vs torch, mode {mode}: max |d action| {max(d):.2e}")
     assert max(d) < 1e-3
 
 

@@ -247,6 +247,18 @@ def test_onnx_networks_match_the_planners_networks(onnx_dir):
         assert torch.equal(after, after_ref), f"{fn}: a different number of random draws"
 
 
+def test_onnx_backbone_takes_a_batch(sim_run, onnx_dir):
+    from lecrop_torchrl.deploy.onnx_runtime import OnnxBackbone
+    from lecrop_torchrl.perception.backbone import load_backbone, preprocess_images
+
+    model = load_backbone(BACKBONE_DIR)
+    x = preprocess_images(torch.from_numpy(sim_run["frames"][:3]), model.input_size)
+    got = OnnxBackbone(onnx_dir, read_manifest(onnx_dir))(x)
+    with torch.no_grad():
+        want = model(torch.from_numpy(sim_run["frames"][:3]))
+    assert got.shape == (3, 3, 56, 80) and torch.allclose(got, want, atol=1e-5)
+
+
 def test_export_manifest_records_sources_shapes_and_detects_tampering(onnx_dir, tmp_path):
     manifest = json.loads((onnx_dir / "manifest.json").read_text())
     assert manifest["sources"]["agent"]["sha256"] == sha256(AGENT_CHECKPOINT)

@@ -16,6 +16,7 @@ the median over ``deploy_frames`` frames after ``deploy_warmup`` frames; cells r
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -65,6 +66,7 @@ def run(options: dict[str, Any]) -> dict[str, Any]:
     configs = list(options.get("deploy_configs", ["shipped", "paper"]))
     frames = _frames(n + warmup)
     before = torch.get_num_threads()
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_deploy_") as tmp:
         tmp = Path(tmp)
         agents = {"shipped": AGENT_CHECKPOINT}
@@ -92,7 +94,10 @@ def run(options: dict[str, Any]) -> dict[str, Any]:
         rows.append({"config": config, "runtime": runtime, "threads": t,
                      **{k: round(float(v), 2) for k, v in zip(STAGES, ms, strict=True)},
                      "total_ms": round(total, 2), "hz": round(1e3 / total, 1)})
-    return {"frames": n, "warmup": warmup, "cpu": _cpu_model(), "agent_parameters": params, "rows": rows}
+    # the 1-minute load average around the run: on a shared machine other processes' load shows here
+    load = [round(load_before, 2), round(os.getloadavg()[0], 2)]
+    return {"frames": n, "warmup": warmup, "cpu": _cpu_model(), "cpus": os.cpu_count(), "load_average": load,
+            "agent_parameters": params, "rows": rows}
 
 
 def _cpu_model() -> str:
@@ -105,7 +110,9 @@ def _cpu_model() -> str:
 
 def table(results: dict[str, Any]) -> str:
     """The cells as a fixed-width table (median ms per stage, total, Hz)."""
-    lines = [f"deploy: Controller.step at batch 1, median of {results['frames']} frames, CPU {results['cpu']}",
+    load = results.get("load_average", ["?", "?"])
+    lines = [f"deploy: Controller.step at batch 1, median of {results['frames']} frames, CPU {results['cpu']} "
+             f"({results.get('cpus', '?')} cores; 1-min load average {load[0]} before, {load[1]} after)",
              f"{'config':<8} {'runtime':<7} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6}"]
     for r in results["rows"]:
         lines.append(f"{r['config']:<8} {r['runtime']:<7} {r['threads']:>3} {r['preprocess']:>8.1f} "

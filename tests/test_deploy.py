@@ -320,6 +320,27 @@ def test_replay_of_a_simulated_bag_reads_back_the_controllers_commands(sim_run, 
         replay_bag(bag, "/camera/image_raw", tmp_path / "replay", Controller(mode="prior"))
 
 
+def test_replay_recipe_on_the_onnx_runtime(sim_run, onnx_dir, tmp_path):
+    n = 6
+    bag = write_sim_run(tmp_path / "bag", sim_run["stamps"][:n], sim_run["frames"][:n], sim_run["poses"][:n],
+                        sim_run["velocities"][:n], sim_run["commands"][:n])
+    proc = subprocess.run([sys.executable, "recipes/replay_bag.py", f"bag={bag}", "topic=/camera/image_raw",
+                           f"out={tmp_path / 'out'}", "runtime=onnx", f"onnx_dir={onnx_dir}", "seed=7", "threads=1"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert f"{n} of {n} frames controlled" in proc.stdout
+    read_back = np.array([[m.linear.x, m.angular.z] for _, _, m in read_messages(tmp_path / "out" / "commands",
+                                                                                  CMD_TOPIC)])
+    controller = Controller(runtime="onnx", onnx_dir=onnx_dir, seed=7)
+    direct = np.array([controller.step(f).command for f in sim_run["frames"][:n]])
+    assert np.array_equal(read_back, direct)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["controller"]["runtime"] == "onnx" and summary["provenance"]["config"]["runtime"] == "onnx"
+    proc = subprocess.run([sys.executable, "recipes/replay_bag.py", f"bag={bag}", "topic=/camera/depth",
+                           f"out={tmp_path / 'out2'}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0 and "no topic '/camera/depth'" in proc.stderr
+
+
 def test_replay_reads_compressed_images_and_keeps_the_control_rate(sim_run, tmp_path):
     n = 10
     stamps = np.arange(n, dtype=np.int64) * 33_333_333 + 1_000_000_000  # a 30 Hz camera

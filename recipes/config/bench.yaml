@@ -1,5 +1,5 @@
 # recipes/bench.py: speed figures measured side by side in one run (median of repeats).
-section: env        # env | agent | backbone | eval | all
+section: env        # env | agent | backbone | eval | deploy | all
 out: null           # also write the figures as JSON here
 threads: 1          # torch.set_num_threads for the run
 keep_freed_memory: true  # agent section: glibc keeps freed heap memory from then on (lecrop_torchrl.allocator)
@@ -13,6 +13,11 @@ realism:                                     # ... plain and with these field-re
   ground_cover: {weeds_per_m2: 4.0, residue_per_m2: 2.0}
   terrain: {roughness: 0.005, bump_height: 0.02, furrow_depth: 0.03, rut_depth: 0.02}
   light: {ambient: 0.25, diffuse: 0.35, sun: 0.5, flecks_per_m2: 2.0, exposure_target: 0.45}
+deploy_frames: 30          # deploy section: timed frames per cell (after deploy_warmup)
+deploy_warmup: 5
+deploy_threads: [1, 2]
+deploy_runtimes: [torch, onnx]
+deploy_configs: [shipped, paper]  # shipped checkpoints; paper: recipes/config/agent/paper.yaml, random weights
 
 defaults:
   - _self_

@@ -26,7 +26,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("training", "baselines"),  # the agent's training loop; the keypoint and LiDAR controllers
     ("viz",),  # rerun recordings and figures
     ("evaluation",),  # protocols, experiments, failure modes, statistics, reports
-    ("deploy", "bench"),  # the robot-side controller; speed benchmarks
+    ("deploy",),  # the robot-side controller (frame in, command out; never the simulator)
+    ("bench",),  # speed benchmarks of everything below
 ]
 RANK = {name: i for i, layer in enumerate(LAYERS) for name in layer}
 

@@ -92,7 +92,7 @@ class Controller:
         onnx_dir: an export folder (``recipes/export.py``); required with ``runtime="onnx"``, which then
             reads neither checkpoint.
         seed: seed of the controller's own random stream (MPPI's samples); ``None``: torch's global RNG.
-        threads: intra-op threads of torch (process-wide) and of the onnxruntime sessions; ``None``: as is.
+        threads: intra-op threads of torch (process-wide) and of onnxruntime's graphs; ``None``: as is.
         choice: the executed elite rule (``"mean"``: the paper's weighted mean of the elites).
     """
 
@@ -145,7 +145,7 @@ class Controller:
         cfg = AgentConfig.from_dict(sig["agent"], where=f"ONNX manifest in {onnx_dir}")
         # The planner is built around an agent of the exported configuration for its settings (horizon,
         # samples, elites, temperature, std bounds, prior coefficient); its networks are then the ONNX
-        # sessions, so the torch weights (random here) are never called. ``fused=False`` skips the snapshot.
+        # graphs, so the torch weights (random here) are never called. ``fused=False`` skips the snapshot.
         shell = TdMpc2Agent(cfg, sig["obs_dim"], sig["action_dim"]).eval()
         self.planner = BatchedTdMpc2Planner(shell, mode=self.mode, expose_plan=True, choice=choice, fused=False)
         self.planner.nets = OnnxNetworks(onnx_dir, manifest, threads)

@@ -176,7 +176,7 @@ class _Backbone(nn.Module):
 class _Step(nn.Module):
     """One imagined step in one graph: ``(latent, action) -> (next_latent, reward, termination logit of next_latent)``.
 
-    The planner's inner loop calls d, r and c on the same inputs in a row; one session call instead of three
+    The planner's inner loop calls d, r and c on the same inputs in a row; one onnxruntime call instead of three
     shares the concatenated input and saves two calls' overhead per step. Without a termination head the logit
     output is a constant −1 (never ended)."""
 

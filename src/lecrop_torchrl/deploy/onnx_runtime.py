@@ -49,7 +49,7 @@ def read_manifest(onnx_dir: str | Path, *, verify: bool = True) -> dict[str, Any
     return manifest
 
 
-def _session(path: Path, threads: int | None):
+def _graph(path: Path, threads: int | None):
     import onnxruntime as ort
 
     options = ort.SessionOptions()
@@ -57,7 +57,8 @@ def _session(path: Path, threads: int | None):
         options.intra_op_num_threads = int(threads)
         options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    # one pool per session: spinning workers of a dozen idle sessions would take the cores from the running one
+    # one thread pool per loaded graph: the spinning workers of a dozen idle graphs would take the cores from the
+    # running one
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     try:
@@ -74,15 +75,15 @@ class OnnxBackbone:
     """``backbone.onnx``: normalised image [B, 3, h, w] -> heatmap [B, 3, 56, 80] (torch tensors)."""
 
     def __init__(self, onnx_dir: str | Path, manifest: dict[str, Any], threads: int | None = None) -> None:
-        self.session = _session(Path(onnx_dir) / manifest["files"]["backbone"]["file"], threads)
+        self.graph = _graph(Path(onnx_dir) / manifest["files"]["backbone"]["file"], threads)
         self.input_size = tuple(manifest["backbone"]["input_size"])
 
     def __call__(self, image: torch.Tensor) -> torch.Tensor:
-        return torch.from_numpy(self.session.run(["heatmap"], {"image": _np(image)})[0])
+        return torch.from_numpy(self.graph.run(["heatmap"], {"image": _np(image)})[0])
 
 
 class OnnxNetworks:
-    """The planner's network calls on onnxruntime sessions of an export folder (see :mod:`.export`)."""
+    """The planner's network calls on the onnxruntime graphs of an export folder (see :mod:`.export`)."""
 
     def __init__(self, onnx_dir: str | Path, manifest: dict[str, Any], threads: int | None = None) -> None:
         folder = Path(onnx_dir)
@@ -93,9 +94,9 @@ class OnnxNetworks:
         missing = [n for n in ["encoder", "step", "pi", *[f"q{i}" for i in range(self.num_q)]] if n not in files]
         if missing:
             raise OnnxError(f"ONNX export {folder}: the manifest lists no {missing}")
-        self.sessions = {name: _session(folder / entry["file"], threads)
+        self.graphs = {name: _graph(folder / entry["file"], threads)
                          for name, entry in files.items() if name != "backbone"}
-        self.q = [self.sessions[f"q{i}"] for i in range(self.num_q)]
+        self.q = [self.graphs[f"q{i}"] for i in range(self.num_q)]
         self.episodic = bool(agent["episodic"])
         # ``step`` computes c(d(z, a)) with d and r; the planner asks ``ended`` of that latent next: kept here
         self._ended: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -104,14 +105,14 @@ class OnnxNetworks:
         """Nothing to refresh: the weights live in the graphs."""
 
     @staticmethod
-    def _run(session, output: str, feeds: dict[str, torch.Tensor], batch: torch.Size) -> torch.Tensor:
+    def _run(graph, output: str, feeds: dict[str, torch.Tensor], batch: torch.Size) -> torch.Tensor:
         """Run on 2-D views of ``feeds`` (leading dims ``batch`` flattened); the output reshaped back."""
         flat = {k: _np(v.reshape(-1, v.shape[-1])) for k, v in feeds.items()}
-        out = session.run([output], flat)[0]
+        out = graph.run([output], flat)[0]
         return torch.from_numpy(out).reshape(*batch, out.shape[-1])
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._run(self.sessions["encoder"], "latent", {"observation": obs}, obs.shape[:-1])
+        return self._run(self.graphs["encoder"], "latent", {"observation": obs}, obs.shape[:-1])
 
     def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(d(z, a), r(z, a))`` (one ``step.onnx`` call, which also evaluates c on the next latent);
@@ -120,7 +121,7 @@ class OnnxNetworks:
         flat = {"latent": _np(z.expand(*batch, z.shape[-1]).reshape(-1, z.shape[-1])),
                 "action": _np(a.expand(*batch, a.shape[-1]).reshape(-1, a.shape[-1]))}
         z_next, reward, logit = (torch.from_numpy(o) for o in
-                                 self.sessions["step"].run(["next_latent", "reward", "logit"], flat))
+                                 self.graphs["step"].run(["next_latent", "reward", "logit"], flat))
         z_next = z_next.reshape(*batch, z_next.shape[-1])
         self._ended = (z_next, (logit.reshape(batch) > 0).float())
         return z_next, reward.reshape(batch)
@@ -131,13 +132,13 @@ class OnnxNetworks:
             return torch.zeros(z.shape[:-1])
         if self._ended is not None and self._ended[0] is z:  # the latent the last ``step`` returned
             return self._ended[1]
-        return (self._run(self.sessions["termination"], "logit", {"latent": z}, z.shape[:-1]).squeeze(-1) > 0).float()
+        return (self._run(self.graphs["termination"], "logit", {"latent": z}, z.shape[:-1]).squeeze(-1) > 0).float()
 
     def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
         """``π(z)``: a tanh-squashed Gaussian sample (the noise from torch's RNG) or its mean."""
         flat = {"latent": _np(z.reshape(-1, z.shape[-1]))}
         mean, std = (torch.from_numpy(o).reshape(*z.shape[:-1], o.shape[-1])
-                     for o in self.sessions["pi"].run(["mean", "std"], flat))
+                     for o in self.graphs["pi"].run(["mean", "std"], flat))
         if not sample:
             return torch.tanh(mean)
         return torch.tanh(mean + torch.randn_like(mean) * std)

@@ -18,18 +18,9 @@ from omegaconf import DictConfig, OmegaConf
 from lecrop_torchrl.cpu import native_bf16
 from lecrop_torchrl.perception.backbone import RowFollowNet, save_backbone
 from lecrop_torchrl.perception.dataset import CONDITIONS, condition_of, load_split
-from lecrop_torchrl.perception.metrics import heatmap_metrics
+from lecrop_torchrl.perception.metrics import format_metrics, heatmap_metrics
 from lecrop_torchrl.perception.training import predict, train, use_bf16
 from lecrop_torchrl.provenance import git_commit
-
-
-def print_metrics(metrics: dict) -> None:
-    print(f"{'stage/condition':<22} {'frames':>6} {'kp err med/p90 [hm px]':>24} {'heading err med':>16} "
-          f"{'offset err med':>15} {'entropy VP/L/R':>18}")
-    for key, m in metrics.items():
-        ent = "/".join(f"{m[f'entropy_{c}']['median']:.2f}" for c in ("vanishing_point", "left_row", "right_row"))
-        print(f"{key:<22} {m['frames']:>6} {m['kp_err_px_all']['median']:>11.2f} / {m['kp_err_px_all']['p90']:<10.2f} "
-              f"{m['heading_err_deg']['median']:>13.2f} deg {100 * m['offset_err_m']['median']:>11.1f} cm {ent:>18}")
 
 
 @hydra.main(config_path="config", config_name="train_backbone", version_base="1.3")
@@ -53,7 +44,7 @@ def main(cfg: DictConfig) -> None:
                     log=lambda e, loss: print(f"epoch {e}: loss {loss:.4f}"))
     train_s = time.time() - t0
     metrics = heatmap_metrics(predict(model, heldout["images"], bf16=False), heldout)
-    print_metrics(metrics)
+    print(format_metrics(metrics))
     manifest = {
         "config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(),
         "training_seconds": round(train_s, 1), "history": history,

@@ -61,3 +61,14 @@ def heatmap_metrics(heatmaps: np.ndarray, data: dict) -> dict:
             entry["offset_err_m"] = _stats(o_err[m])
             out[f"{stage}/{cname}"] = entry
     return out
+
+
+def format_metrics(metrics: dict) -> str:
+    """The per stage / condition table of :func:`heatmap_metrics` (keypoint error in heatmap pixels)."""
+    lines = [f"{'stage/condition':<22} {'frames':>6} {'kp err med/p90 [hm px]':>24} {'heading err med':>16} "
+             f"{'offset err med':>15} {'entropy VP/L/R':>18}"]
+    for key, m in metrics.items():
+        ent = "/".join(f"{m[f'entropy_{c}']['median']:.2f}" for c in ("vanishing_point", "left_row", "right_row"))
+        lines.append(f"{key:<22} {m['frames']:>6} {m['kp_err_px_all']['median']:>11.2f} / {m['kp_err_px_all']['p90']:<10.2f} "
+                     f"{m['heading_err_deg']['median']:>13.2f} deg {100 * m['offset_err_m']['median']:>11.1f} cm {ent:>18}")
+    return "\n".join(lines)

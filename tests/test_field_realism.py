@@ -279,3 +279,29 @@ def test_calibrate_field_runs_end_to_end_on_a_reduced_configuration(tmp_path):
     assert result["levels"]["plain"]["runs"] == 6  # flowering, harvested and gap, for each method
     assert result["provenance"]["config"]["levels"][1]["overrides"] == {"canopy": {"closure": 1.0}}
     assert (out / "calibration.png").stat().st_size > 10_000 and "| level | target |" in (out / "calibration.md").read_text()
+
+
+def test_streamed_geoms_stand_where_and_how_the_field_says_in_the_physics():
+    """Collisions and LiDAR rays use the physics' geom frames: a leaning stalk's axis and a leaf's direction there
+    are the field's (the slots compile unrotated; MuJoCo must not treat them as fixed to the world's frame)."""
+    import mujoco
+
+    env = _env(canopy={"closure": 1.0}, planting={"lean_deg": 20.0})
+    env.reset(spawn_x=10.0)
+    physics, task = env.base_env.physics, env.base_env.task
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    f, s = task.field, task._streamer
+    sel = np.nonzero((f.x >= s.window[0]) & (f.x <= s.window[1]))[0]
+    leaning = sel[np.argmax(f.lean[sel])]
+    k = int(np.nonzero(sel == leaning)[0][0])
+    axis = physics.data.geom_xmat[s.plant_ids[k]].reshape(3, 3)[:, 2]
+    lean, heading = f.lean[leaning], f.lean_dir[leaning]
+    np.testing.assert_allclose(axis, [np.sin(lean) * np.cos(heading), np.sin(lean) * np.sin(heading), np.cos(lean)],
+                               atol=1e-6)
+    bottom = physics.data.geom_xpos[s.plant_ids[k]] - axis * f.height[leaning] / 2
+    np.testing.assert_allclose(bottom, [f.x[leaning], f.y[leaning], f.ground[leaning]], atol=1e-6)  # foot in the row
+    leaf_x_axis = physics.data.geom_xmat[s.canopy_ids[0]].reshape(3, 3)[:, 0]
+    c = f.canopy
+    first = np.nonzero(np.isin(c.plant, sel))[0][0]
+    assert np.degrees(np.arccos(np.clip(leaf_x_axis[:2] @ [np.cos(c.yaw[first]), np.sin(c.yaw[first])]
+                                        / np.linalg.norm(leaf_x_axis[:2]), -1, 1))) < 1.0

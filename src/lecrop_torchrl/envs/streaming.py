@@ -79,6 +79,11 @@ class PlantStreamer:
         self.clutter_ids = ids("clutter", slots.clutter)
         self.fleck_ids = ids("fleck", slots.flecks)
         self.plant_range = (int(self.plant_ids.min()), int(self.plant_ids.max()) + 1) if slots.plants else (0, 0)
+        # The slots compile with the identity orientation, which MuJoCo marks as "the body's frame" (geom_sameframe):
+        # its kinematics would then ignore the orientations written here, and collisions and LiDAR rays would see
+        # every leaf and stalk axis-aligned (only the renderer reads geom_quat of world geoms itself).
+        for pool in (self.plant_ids, self.leaf_ids, self.canopy_ids, self.clutter_ids, self.fleck_ids):
+            model.geom_sameframe[pool] = 0  # mjSAMEFRAME_NONE
         self.field: Field | None = None
         self.window: tuple[float, float] | None = None
 

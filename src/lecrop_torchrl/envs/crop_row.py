@@ -257,7 +257,7 @@ class CropRow(base.Task):
     # -- episode ---------------------------------------------------------------------------------------------
     def attach(self, physics: Physics, slots: Slots):
         """Bind the geom slots of ``physics`` (called once by :func:`make_environment`)."""
-        self._streamer = PlantStreamer(physics, slots)
+        self._streamer = PlantStreamer(physics, slots, oriented=WORLD_PHYSICS.oriented_slots)
         self._lidar = Lidar(physics) if self.use_lidar else None
         s = self.scenario
         self._heights = terrain_heights(s)

@@ -41,6 +41,9 @@ class WorldPhysics:
     # the midphase the chassis never touched a stalk. Without it every pair the broadphase passes is tested on the
     # geoms' current bounding spheres: a stalk touched is a collision.
     midphase: bool = False
+    # The streamed slots compile unrotated, which MuJoCo marks as fixed to the world's frame; with this set the
+    # streamer clears that mark, so their orientations (leaf directions, leaning stalks) reach collisions and rays.
+    oriented_slots: bool = True
 
 
 WORLD_PHYSICS = WorldPhysics()

@@ -67,7 +67,7 @@ class TileCuller:
 class PlantStreamer:
     """Keeps the plant, leaf, clutter and fleck geom slots filled with what of the field is near the robot."""
 
-    def __init__(self, physics: Physics, slots: Slots):
+    def __init__(self, physics: Physics, slots: Slots, oriented: bool = True):
         model = physics.model
 
         def ids(prefix: str, n: int) -> np.ndarray:
@@ -82,8 +82,9 @@ class PlantStreamer:
         # The slots compile with the identity orientation, which MuJoCo marks as "the body's frame" (geom_sameframe):
         # its kinematics would then ignore the orientations written here, and collisions and LiDAR rays would see
         # every leaf and stalk axis-aligned (only the renderer reads geom_quat of world geoms itself).
-        for pool in (self.plant_ids, self.leaf_ids, self.canopy_ids, self.clutter_ids, self.fleck_ids):
-            model.geom_sameframe[pool] = 0  # mjSAMEFRAME_NONE
+        if oriented:
+            for pool in (self.plant_ids, self.leaf_ids, self.canopy_ids, self.clutter_ids, self.fleck_ids):
+                model.geom_sameframe[pool] = 0  # mjSAMEFRAME_NONE
         self.field: Field | None = None
         self.window: tuple[float, float] | None = None
 

@@ -38,11 +38,11 @@ def _frames(n: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def _paper_checkpoint(folder: Path) -> Path:
-    from lecrop_torchrl.paths import ROOT
+    from lecrop_torchrl.paths import AGENT_CONFIGS
     from lecrop_torchrl.perception.observation import OBSERVATION_SIZE
     from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, save_checkpoint
 
-    spec = yaml.safe_load((ROOT / "recipes" / "config" / "agent" / "paper.yaml").read_text())
+    spec = yaml.safe_load((AGENT_CONFIGS / "paper.yaml").read_text())
     cfg = AgentConfig.from_dict(spec, where="recipes/config/agent/paper.yaml")
     torch.manual_seed(0)
     agent = TdMpc2Agent(cfg, OBSERVATION_SIZE, 2)

@@ -29,7 +29,7 @@ import numpy as np
 
 from lecrop_torchrl.io import write_json_atomic
 
-__all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_perception", "job_weights", "jobs_for", "run_job", "run_jobs"]
+__all__ = ["EXPERIMENTS", "Job", "cached_commits", "job_perception", "job_weights", "jobs_for", "prepare_job", "run_job", "run_jobs"]
 
 #: experiment -> (scenario files, methods, runs key); ``failures`` re-uses the field and gap runs. The gap runs
 #: are pooled across the flowering and harvested stages, as in the paper (the same row in both looks).
@@ -131,16 +131,14 @@ def map_processes(fn, items: list, workers: int):
             yield futures[fut], fut.result()
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
+def prepare_job(job: Job, *, pixels: bool = False):
+    """The job's seeded policy and its env: ``(policy, scenario, env)``; ``pixels`` also returns the camera frame."""
     # one core per run: Mesa's llvmpipe would otherwise start a render thread per CPU in every worker
     os.environ.setdefault("LP_NUM_THREADS", str(job.threads))
     import torch
 
     from lecrop_torchrl.envs import load_scenario, make_env
-    from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
 
-    t0 = time.perf_counter()
     torch.set_num_threads(job.threads)
     # seeded after the policy is built: building it (random init before the weights load) draws from the RNG,
     # and only a worker's first job builds it
@@ -150,10 +148,17 @@ def run_job(job: Job) -> dict[str, Any]:
     if hasattr(policy, "reset"):
         policy.reset()
     scenario = load_scenario(job.scenario, **dict(job.overrides))
-    perception = job_perception(job)
-    env = make_env(scenario, perception=perception, lidar=spec.lidar, seed=job.seed, lane=job.lane,
-                   direction=job.direction, max_steps=None, pixels=job.rrd is not None and perception != "none",
-                   backbone=job.backbone)
+    env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed, lane=job.lane,
+                   direction=job.direction, max_steps=None, pixels=pixels, backbone=job.backbone)
+    return policy, scenario, env
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job in this process; returns the run record (JSON-ready) plus its path for plots."""
+    from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
+
+    t0 = time.perf_counter()
+    policy, scenario, env = prepare_job(job, pixels=job.rrd is not None and job_perception(job) != "none")
     with contextlib.ExitStack() as stack:
         on_step = None
         if job.rrd is not None:

@@ -2,17 +2,16 @@
 
 What ``recipes/navigate.py bag=<dir>`` records (the bag writer, :class:`lecrop_torchrl.deploy.bag.SimRunBag`,
 sits above this layer and takes the arrays). The run is the job's own: the policy, the seeds and the env are
-set up as :func:`~lecrop_torchrl.evaluation.experiments.run_job` sets them, so it drives the same steps.
+set up by :func:`~lecrop_torchrl.evaluation.experiments.prepare_job`, as for ``run_job``: it drives the same steps.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 
 import numpy as np
 
-from lecrop_torchrl.evaluation.experiments import Job, _policy, job_perception
+from lecrop_torchrl.evaluation.experiments import Job, prepare_job
 from lecrop_torchrl.robot import CONTROL_TIMESTEP
 
 __all__ = ["drive_recorded"]
@@ -28,21 +27,9 @@ def drive_recorded(job: Job, on_step: StepRecorder) -> int:
     uint8), the robot's pose and measured velocity before the step, and the filtered command the step sent.
     Returns the number of steps.
     """
-    os.environ.setdefault("LP_NUM_THREADS", str(job.threads))
-    import torch
-
-    from lecrop_torchrl.envs import load_scenario, make_env
     from lecrop_torchrl.evaluation.field_protocol import run_field_protocol
 
-    torch.set_num_threads(job.threads)
-    policy, spec = _policy(job)
-    torch.manual_seed(job.seed)
-    np.random.seed(job.seed % 2**32)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    scenario = load_scenario(job.scenario, **dict(job.overrides))
-    env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed, lane=job.lane,
-                   direction=job.direction, max_steps=None, pixels=True)
+    policy, _, env = prepare_job(job, pixels=True)
     steps = 0
 
     def record(td) -> None:

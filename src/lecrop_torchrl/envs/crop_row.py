@@ -211,7 +211,7 @@ class Physics(dm_mujoco.Physics):
         # The lane frame at the camera: straight along the centre line's chord over the near field the row keypoints
         # describe (0.5-4 m ahead; the rows' whole line where they are straight).
         near, far = pos[0] + d * NEAR_FIELD[0], pos[0] + d * NEAR_FIELD[1]
-        y_near, y_far = (self.lane_y + float(self.drift.offset(x)) for x in (near, far))
+        y_near, y_far = (self.centre_line(x)[0] for x in (near, far))
         slope = (y_far - y_near) / (far - near)
         angle = math.atan(slope)
         c, s = math.cos(angle), math.sin(angle)

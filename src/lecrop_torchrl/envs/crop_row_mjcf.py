@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from lecrop_torchrl.envs.field import LEAVES_PER_PLANT
+from lecrop_torchrl.envs.field import LEAVES_PER_PLANT, SOIL_RGB
 from lecrop_torchrl.envs.scenario import Scenario
 from lecrop_torchrl.envs.terrain import FAR_TILE_CELLS, terrain_extent, terrain_tiles
 from lecrop_torchrl.robot import ROBOT, RobotSpec
@@ -48,11 +48,8 @@ class WorldPhysics:
 
 WORLD_PHYSICS = WorldPhysics()
 
-_GROUND_RGB = {
-    "cylinders": ("0.55 0.55 0.52", "0.5 0.5 0.47"),
-    "flowering": ("0.32 0.24 0.16", "0.26 0.2 0.13"),
-    "harvested": ("0.62 0.5 0.36", "0.52 0.42 0.3"),
-}
+#: the ground texture's checker colours: the stage's soil and a darker tone of it
+_GROUND_DARK = {"cylinders": (0.5, 0.5, 0.47), "flowering": (0.26, 0.2, 0.13), "harvested": (0.52, 0.42, 0.3)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +86,7 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, slots: Slots, robot: Rob
     """The MJCF XML string for ``scenario`` with the given terrain height map and slot counts."""
     r = robot
     ground_friction, tyre_friction = (" ".join(map(str, f)) for f in (world.ground_friction, r.tyre_friction))
-    g1, g2 = _GROUND_RGB[scenario.stage]
+    g1, g2 = (" ".join(f"{c:g}" for c in rgb) for rgb in (SOIL_RGB[scenario.stage], _GROUND_DARK[scenario.stage]))
     x0, x1, y0, y1 = terrain_extent(scenario)
     flat = not np.any(heights)
     hmax = float(heights.max()) if not flat else 0.0

@@ -23,7 +23,8 @@ _CYLINDER_RGB = {
 }
 _STALK_RGB = {"flowering": ((0.25, 0.45, 0.12), (0.45, 0.6, 0.2)), "harvested": ((0.55, 0.48, 0.3), (0.7, 0.62, 0.42))}
 _LEAF_RGB = {"flowering": ((0.12, 0.42, 0.1), (0.35, 0.65, 0.2)), "harvested": ((0.5, 0.42, 0.25), (0.65, 0.55, 0.35))}
-_SOIL_RGB = {"cylinders": (0.55, 0.55, 0.52), "flowering": (0.32, 0.24, 0.16), "harvested": (0.62, 0.5, 0.36)}
+#: the bare soil of each stage (the ground texture's base colour; sun flecks brighten it)
+SOIL_RGB = {"cylinders": (0.55, 0.55, 0.52), "flowering": (0.32, 0.24, 0.16), "harvested": (0.62, 0.5, 0.36)}
 LEAVES_PER_PLANT = {"cylinders": 0, "flowering": 2, "harvested": 1}
 CAMERA_HEIGHT_BAND = (0.15, 0.55)  # heights (m) at which a leaf can cover the camera view
 
@@ -39,9 +40,6 @@ class Clutter:
     size: np.ndarray
     rgba: np.ndarray
 
-    def __len__(self) -> int:
-        return len(self.x)
-
 
 @dataclasses.dataclass
 class Canopy:
@@ -56,9 +54,6 @@ class Canopy:
     width: np.ndarray  # half-width (m)
     rgba: np.ndarray
     occludes: np.ndarray  # bool: grows at a height where it crosses the camera's near view
-
-    def __len__(self) -> int:
-        return len(self.plant)
 
 
 @dataclasses.dataclass
@@ -299,7 +294,7 @@ def _sun_flecks(s: Scenario, rng: np.random.Generator, rows: range) -> Clutter:
     size = np.stack([r, r * rng.uniform(0.5, 1.0, n), np.full(n, 0.001)], 1)
     rgba = np.ones((n, 4))
     # sunlit soil: the ground's own colour, brightened (the ``fleck`` material adds emission on top)
-    rgba[:, :3] = np.clip(np.array(_SOIL_RGB[s.stage]) * 2.2 * rng.uniform(0.85, 1.15, (n, 1)), 0, 1)
+    rgba[:, :3] = np.clip(np.array(SOIL_RGB[s.stage]) * 2.2 * rng.uniform(0.85, 1.15, (n, 1)), 0, 1)
     order = np.argsort(x, kind="stable")
     return Clutter(x[order], y[order], np.full(n, 0.003), rng.uniform(-np.pi, np.pi, n)[order], size[order],
                    rgba[order])

@@ -34,7 +34,7 @@ def probe(cfg: DictConfig) -> list[dict]:
     if not along or not all(0.0 <= a <= scenario.row_length for a in along):
         raise SystemExit(f"probe_perception: along={along}: positions must lie in [0, {scenario.row_length}] m")
     env = make_env(scenario, perception=cfg.perception, seed=int(cfg.seed), direction=int(cfg.direction),
-                   max_steps=None)
+                   max_steps=None, backbone=cfg.backbone)
     rows = []
     for x in along:
         td = env.reset(spawn_x=x)

@@ -29,7 +29,7 @@ def view(cfg: DictConfig) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     lane = scenario.start_lane if cfg.lane is None else int(cfg.lane)
     env = make_env(scenario, perception=cfg.perception, pixels=True, seed=cfg.seed, lane=lane,
-                   direction=int(cfg.direction), max_steps=None)
+                   direction=int(cfg.direction), max_steps=None, backbone=cfg.backbone)
     td = env.reset(spawn_x=float(cfg.along), spawn_offset=float(cfg.offset), spawn_heading=math.radians(cfg.heading))
     task = env.base_env.task
     top = plot_topdown(scenario, task.field, out / "topdown.png", lane=lane, direction=int(cfg.direction))

@@ -8,7 +8,8 @@ import torch
 torch.set_num_threads(int(os.environ.get("LECROP_TEST_THREADS", max(1, min(2, os.cpu_count() or 1)))))
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
-SCENARIOS = ["train_cylinders", "field_flowering", "field_harvested", "gap_row", "gap_row_harvested"]
+SCENARIOS = ["train_cylinders", "field_flowering", "field_harvested", "gap_row", "gap_row_harvested",
+             "field_flowering_clean", "field_harvested_clean", "gap_row_clean", "gap_row_harvested_clean"]
 
 
 @pytest.fixture

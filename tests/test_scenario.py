@@ -1,6 +1,7 @@
 """Scenario schema: the shipped files load, malformed files are rejected naming the field, any path works."""
 
 import copy
+import dataclasses
 
 import pytest
 import yaml
@@ -47,6 +48,7 @@ MALFORMED = [
     ({"randomize": "yes"}, "randomize"),  # not a bool
     ({"random_gaps": {"per_100m": 4.0, "both_rows": 1.5}}, "random_gaps.both_rows"),  # not a probability
     ({"degraded": [{"row": "right", "missing_plant_prob": 0.5, "start": 9.0, "end": 30.0}]}, "degraded[0]"),
+    ({"backbone": "checkpoints/no_such_backbone"}, "backbone"),  # weights that do not exist
 ]
 
 
@@ -163,3 +165,29 @@ def test_degraded_stretch_thins_only_its_span():
     assert n_part[1] < 0.25 * n_full[1]  # thinned inside the stretch ...
     assert n_part[0] == n_full[0] and n_part[2] == n_full[2]  # ... and untouched outside it
     assert set(part) <= set(full)
+
+
+def test_clean_worlds_are_driven_with_the_clean_backbone():
+    """The plain worlds kept for regression name the backbone trained on them; backbone perception and the
+    run cache's weight list both follow the world's choice, and an explicit backbone still wins."""
+    import torch
+
+    from lecrop_torchrl.evaluation.experiments import jobs_for, job_weights
+    from lecrop_torchrl.paths import BACKBONE_DIR, ROOT
+    from lecrop_torchrl.perception.backbone import BackboneHeatmap, load_backbone
+
+    clean = ROOT / "checkpoints" / "rowfollownet_clean"
+    for name in ("field_flowering", "field_harvested", "gap_row", "gap_row_harvested"):
+        plain, calibrated = load_scenario(TASKS / f"{name}_clean.yaml"), load_scenario(TASKS / f"{name}.yaml")
+        assert plain.backbone == "checkpoints/rowfollownet_clean" and calibrated.backbone is None
+    env = make_env(TASKS / "gap_row_clean.yaml", perception="backbone", max_steps=5)
+    (model,) = [t.model for t in env.transform if isinstance(t, BackboneHeatmap)]
+    want = load_backbone(clean).state_dict()
+    assert all(torch.equal(v, want[k]) for k, v in model.state_dict().items())
+    assert not all(torch.equal(v, load_backbone(BACKBONE_DIR).state_dict()[k]) for k, v in want.items())
+    (job,) = [j for j in jobs_for("gap", root=str(ROOT), runs=1, seed=0, methods=["cfpp"])]
+    assert all(f.parent == BACKBONE_DIR for f in job_weights(job))
+    clean_job = dataclasses.replace(job, scenario=str(TASKS / "gap_row_clean.yaml"))
+    assert [f.parent for f in job_weights(clean_job)] == [clean]
+    explicit = dataclasses.replace(clean_job, backbone=str(BACKBONE_DIR))
+    assert [f.parent for f in job_weights(explicit)] == [BACKBONE_DIR]

@@ -12,6 +12,7 @@ roll_jitter_deg: 2.0
 light: [0.2, 0.8]            # sun and headlight diffuse, drawn per frame
 ambient: [0.15, 0.55]         # headlight ambient per frame (dim under a closed canopy)
 realism: true                 # fields drawn over the realism ranges (canopy, wandering rows, clutter, light, furrows)
+row_spacing: [0.75, 0.75]     # m, each field's row spacing drawn from this range (one value: every field at it)
 tasks_dir: tasks
 
 defaults:

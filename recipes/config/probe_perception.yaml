@@ -2,6 +2,7 @@
 scenario: tasks/gap_row.yaml
 along: [3.0, 5.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, 16.0, 18.0]   # metres along the row
 perception: backbone   # backbone | analytic
+backbone: null         # RowFollowNet weights for perception=backbone (null: checkpoints/rowfollownet)
 direction: 1
 seed: 0
 threads: 1

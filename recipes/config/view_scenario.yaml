@@ -4,6 +4,7 @@ along: 8.0          # metres along the row where the camera view is taken
 offset: 0.0         # m left of the lane centre
 heading: 0.0        # deg, + counter-clockwise
 perception: analytic   # analytic (the ground-truth surrogate) | backbone (the trained RowFollowNet)
+backbone: null         # RowFollowNet weights for perception=backbone (null: checkpoints/rowfollownet)
 overrides: {}       # scenario fields, e.g. '+overrides.stage=harvested'
 lane: null          # null: the scenario's first start lane
 direction: 1

@@ -25,6 +25,11 @@ Field realism (all optional; absent, each keeps the plain world of regular rows,
   patches on the ground the camera sees (not matter: the LiDAR does not); ``exposure_target`` (0: fixed exposure;
   0.1-0.9: an auto-exposing camera that scales each frame towards this mean brightness).
 
+Perception: ``backbone`` (optional): the RowFollowNet weights (a folder, relative to the repository root) that
+backbone perception uses in this world when the caller names none (absent: the shipped
+``checkpoints/rowfollownet``). The plain worlds kept for regression (``tasks/*_clean.yaml``) name the backbone
+trained on them.
+
 Lanes and rows: rows are numbered ``0 .. num_rows-1`` from right to left (world ``+y`` is left when driving
 along ``+x``). Lane ``j`` lies between row ``j`` (its right row) and row ``j+1`` (its left row). ``left`` and
 ``right`` in ``gaps``/``degraded`` refer to the rows of the *start lane* seen in the forward direction.
@@ -40,6 +45,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from lecrop_torchrl.paths import ROOT
 
 STAGES = ("cylinders", "flowering", "harvested")
 LANE_NAMES = ("left_border", "center", "right_border")
@@ -98,6 +105,7 @@ class Scenario:
     lanes: tuple[int, ...]
     randomize: bool
     seed: int
+    backbone: str | None = None  # RowFollowNet folder (repository-relative) for backbone perception by default
     source: str = "<dict>"
 
     @property
@@ -149,6 +157,7 @@ _SCHEMA: dict[str, tuple[str, Any]] = {
     "start": ("start", {}),
     "randomize": ("bool", False),
     "seed": ("int", 0),
+    "backbone": ("backbone", None),
 }
 
 _RANGES: dict[str, tuple[float, float]] = {
@@ -244,6 +253,15 @@ class _Validator:
     def check_str(self, field, value):
         if not isinstance(value, str) or not value:
             self.fail(field, f"must be a non-empty string, got {value!r}")
+        return value
+
+    def check_backbone(self, field, value):
+        if value is None:
+            return None
+        value = self.check_str(field, value)
+        if Path(value).is_absolute() or not (ROOT / value).is_dir():
+            self.fail(field, f"must name a RowFollowNet folder relative to the repository root ({ROOT}), "
+                      f"got {value!r}")
         return value
 
     def check_bool(self, field, value):

@@ -19,6 +19,7 @@ from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
 from lecrop_torchrl.envs.crop_row import CropRow, make_environment
 from lecrop_torchrl.envs.scenario import _SCHEMA, Scenario, load_scenario
+from lecrop_torchrl.paths import ROOT
 from lecrop_torchrl.robot import ROBOT
 
 # Observation entries of the dm_control task -> (TensorDict key, shape, dtype).
@@ -139,7 +140,7 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         pixels: also return the 224x320 camera image as ``pixels``.
         lidar: also return LiDAR ranges as ``lidar``.
         backbone: RowFollowNet weights (a folder or ``model.pt``) for ``perception="backbone"``; default the
-            shipped ones (``lecrop_torchrl.paths.BACKBONE_DIR``).
+            scenario's ``backbone``, else the shipped ones (``lecrop_torchrl.paths.BACKBONE_DIR``).
         seed: env seed, mixed with the scenario's own seed.
         overrides: scenario fields (e.g. ``row_length=10``) and env options (``lane``, ``direction``,
             ``max_steps`` (None: no step limit), ``v_target``, ``grace_steps``, ``max_distance``).
@@ -164,6 +165,8 @@ def make_env(scenario: str | Path | Scenario, *, perception: str = "analytic", p
         scenario = load_scenario(scenario, **overrides)
     transforms = []
     if perception == "backbone":
+        if backbone is None and scenario.backbone is not None:
+            backbone = ROOT / scenario.backbone
         transforms.append(backbone_transform(backbone, device=device))  # a clear error where no weights exist
         pixels_needed = True
     else:

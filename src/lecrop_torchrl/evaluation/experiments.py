@@ -197,9 +197,14 @@ def job_perception(job: Job) -> str:
 
 def job_weights(job: Job) -> list[Path]:
     """The weight files ``job`` reads: the backbone's for backbone perception, the agent's for LeCropFollow."""
-    from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
+    from lecrop_torchrl.envs import load_scenario
+    from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR, ROOT
 
-    backbone = Path(job.backbone) if job.backbone else BACKBONE_DIR
+    if job.backbone:
+        backbone = Path(job.backbone)
+    else:  # the world's own backbone (the *_clean worlds name theirs), else the shipped one
+        named = load_scenario(job.scenario, **dict(job.overrides)).backbone
+        backbone = ROOT / named if named else BACKBONE_DIR
     backbone = backbone if backbone.is_dir() else backbone.parent
     files = sorted(backbone.glob("*.pt")) if job_perception(job) == "backbone" else []
     if job.method.startswith("lecropfollow"):

@@ -47,6 +47,7 @@ class DataConfig:
     light: tuple = (0.3, 0.8)
     ambient: tuple = (0.3, 0.55)
     realism: bool = False  # draw the field-realism fields per field too (canopy, wandering rows, clutter, light)
+    row_spacing: tuple = (0.75, 0.75)  # m, drawn per field (fields planted with other row spacings)
     tasks_dir: str = "tasks"
 
 
@@ -59,8 +60,10 @@ def condition_of(visibility: np.ndarray, occlusion: np.ndarray) -> np.ndarray:
     return np.where(gap, 1, np.where(occ, 2, 0))
 
 
-def _field_overrides(stage: str, rng: np.random.Generator, realism: bool = False) -> dict:
-    """Random variations of a stage's scenario for one field (with ``realism``, over the realism fields' ranges too)."""
+def _field_overrides(stage: str, rng: np.random.Generator, realism: bool = False,
+                     row_spacing: tuple = (0.75, 0.75)) -> dict:
+    """Random variations of a stage's scenario for one field (with ``realism``, over the realism fields' ranges too;
+    a ``row_spacing`` range wider than one value draws each field's spacing from it)."""
     over = {
         "row_length": 30.0, "num_rows": 6,
         "random_gaps": {"per_100m": float(rng.uniform(0.0, 12.0)), "length": [1.0, 8.0]},
@@ -83,6 +86,9 @@ def _field_overrides(stage: str, rng: np.random.Generator, realism: bool = False
                            "furrow_depth": float(u(0.0, 0.04)), "rut_depth": float(u(0.0, 0.03))}
         over["light"] = {"sun_elevation_deg": float(u(25.0, 85.0)), "sun_azimuth_deg": float(u(-180.0, 180.0)),
                          "flecks_per_m2": float(u(0.0, 3.0)), "exposure_target": float(u(0.35, 0.5)) if rng.random() < 0.7 else 0.0}
+    lo, hi = (float(v) for v in row_spacing)
+    if hi > lo:  # drawn last, and only when asked: the fields of a single-spacing config are unchanged
+        over["row_spacing"] = float(rng.uniform(lo, hi))
     return over
 
 
@@ -136,7 +142,7 @@ def render_dataset(cfg: DataConfig, make_env: EnvFactory) -> Path:
 def _render_field(cfg: DataConfig, make_env: EnvFactory, stage: str, rng: np.random.Generator, count: int, bar,
                   overrides: dict | None = None) -> dict:
     """Render ``count`` frames of one field of ``stage``; ``overrides`` replace the drawn scenario variations."""
-    variations = {**_field_overrides(stage, rng, cfg.realism), **(overrides or {})}
+    variations = {**_field_overrides(stage, rng, cfg.realism, tuple(cfg.row_spacing)), **(overrides or {})}
     env = make_env(Path(cfg.tasks_dir) / STAGE_SCENARIOS[stage], perception="none", pixels=True,
                    seed=int(rng.integers(0, 2**31 - 1)), max_steps=None, **variations)
     base = env.base_env

@@ -1,0 +1,26 @@
+# The plain world of gap_row_harvested.yaml before the field realism (regular rows, no canopy over the lane, flat light), kept
+# for regression; evaluated with the backbone trained on such worlds.
+# The paper's gap row after harvest: the same rows, plants and 8.7 m gap as gap_row.yaml (left row, 6.1-14.8 m,
+# left row degraded), with the harvested stage's look (residual short stalks, bare-soil palette, few leaves, as in
+# field_harvested.yaml). The paper pools its 15 gap runs across the two stages; the gap experiment alternates them.
+name: gap_row_harvested_clean
+stage: harvested
+row_spacing: 0.75
+row_length: 22.0
+num_rows: 6
+plant_spacing: 0.2
+plant_spacing_jitter: 0.04
+lateral_jitter: 0.04
+plant_radius: [0.012, 0.02]
+plant_height: [0.3, 0.7]
+missing_plant_prob: 0.05
+gaps:
+  - {row: left, start: 6.1, end: 14.8}
+degraded:
+  - {row: left, missing_plant_prob: 0.25}
+occluders: {density: 0.05, size: 0.1}
+terrain: {roughness: 0.005, bump_height: 0.02}
+start: {lane: center, offset: 0.0, heading: 0.0}
+randomize: false
+seed: 21
+backbone: checkpoints/rowfollownet_clean

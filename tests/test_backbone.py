@@ -91,3 +91,26 @@ def test_backbone_data_is_deterministic_per_seed(tmp_path):
         for key in ("images", "keypoints", "visibility", "occlusion"):
             assert np.array_equal(a[split][key], b[split][key]), (split, key)
     assert not np.array_equal(a["heldout"]["keypoints"], c["heldout"]["keypoints"])
+
+
+def test_fields_of_other_row_spacings_move_the_row_keypoints():
+    """A row-spacing range draws each field's spacing from it, last, so the other drawn variations stay those of a
+    single-spacing config; wider rows put the labelled row keypoints further out at the bottom of the image."""
+    from conftest import TASKS
+
+    from lecrop_torchrl.envs import make_env
+    from lecrop_torchrl.perception.dataset import _field_overrides
+
+    one = _field_overrides("flowering", np.random.default_rng(3), True)
+    drawn = [_field_overrides("flowering", np.random.default_rng(s), True, (0.6, 0.95)) for s in range(3, 40)]
+    assert "row_spacing" not in one and {k: v for k, v in drawn[0].items() if k != "row_spacing"} == one
+    spacings = np.array([d["row_spacing"] for d in drawn])
+    assert spacings.min() >= 0.6 and spacings.max() <= 0.95 and spacings.std() > 0.05
+
+    def row_keypoints_u(spacing):
+        env = make_env(TASKS / "field_flowering.yaml", perception="none", max_steps=None, row_spacing=spacing)
+        kp = env.reset(spawn_x=10.0)["info", "keypoints"].numpy()  # [VP, left, right] (u, v) in the image
+        return kp[1, 0], kp[2, 0]
+
+    (l_narrow, r_narrow), (l_wide, r_wide) = row_keypoints_u(0.6), row_keypoints_u(0.95)
+    assert l_wide < l_narrow and r_wide > r_narrow  # the rows' intercepts spread apart

@@ -108,6 +108,89 @@ def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
     assert ref and got == ref  # the update after the checkpoint is exactly the uninterrupted one
 
 
+class Killed(Exception):
+    """Stands in for SIGKILL: the run stops in the middle of an iteration, writing nothing more."""
+
+
+def _state(path):
+    """A checkpoint's weights, optimisers, counters, RNGs and buffer (the storage's written rows only: the
+    rest of a lazily allocated storage is uninitialised memory)."""
+    payload = torch.load(path, weights_only=False)
+    buffer = payload["extra"]["buffer"]
+    storage = buffer["_storage"]
+    rows = lambda x: {k: rows(v) for k, v in x.items()} if isinstance(x, dict) else x[: storage["_len"]]  # noqa: E731
+    rest = {k: v for k, v in buffer.items() if k != "_storage"}
+    return (payload["agent"], payload["learner"], payload["counters"], payload["rng"]["torch"],
+            payload["extra"]["env_rng"], rows(storage["_storage"]), rest)
+
+
+def _assert_equal(a, b, where=""):
+    if isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), where
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _assert_equal(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_equal(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, where
+
+
+def test_a_run_killed_mid_episode_resumes_and_ends_bit_identical_to_an_uninterrupted_one(tmp_path, monkeypatch):
+    """Kill at step 230 (inside an episode, after an evaluation and two checkpoints), resume from the
+    checkpoint in a fresh AgentTraining, train on to 300: every update from the checkpoint on, the final
+    weights, target nets, optimisers, value scale, counters and replay buffer equal the uninterrupted run's.
+
+    Seed actions drift (seed_drift: the env wrapper's bias), the buffer stores float16 observations, and
+    evaluations run between checkpoints: none of them may perturb the resumed stream."""
+    from lecrop_torchrl.training import AgentTraining
+
+    kw = dict(steps=300, checkpoint_every=100, eval_every=110, eval_episodes=2, seed_drift=0.5,
+              buffer_dtype="float16")
+    full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
+
+    killed_cfg = config(tmp_path / "killed", **kw)
+    original = AgentTraining.update
+
+    def update_then_die(self, step):
+        if step == 230:
+            raise Killed
+        original(self, step)
+
+    monkeypatch.setattr(AgentTraining, "update", update_then_die)
+    with pytest.raises(Killed):
+        train_agent(killed_cfg, make_env=toy_factory())
+    monkeypatch.setattr(AgentTraining, "update", original)
+    ckpt = Path(killed_cfg["out"]) / "checkpoint.pt"
+    saved = torch.load(ckpt, weights_only=False)
+    # due at 100 and 200, taken at the episode ends 120 and 200 (40-step episodes)
+    assert saved["counters"]["agent_step"] == 200 and saved["extra"]["env_rng"] is not None
+    assert saved["extra"]["buffer"]["_storage"]["_storage"]["observation"].dtype == torch.float16
+
+    resumed = AgentTraining(config(tmp_path / "killed", **kw, resume=str(ckpt)), make_env=toy_factory()).run()
+    assert resumed["counters"] == full["counters"]
+    ref = [h for h in full["history"] if h["agent_step"] >= 200]
+    assert len(ref) == 101 and resumed["history"] == ref  # step 200's update and every one after
+    assert [e["return_mean"] for e in resumed["evals"]] == [e["return_mean"] for e in full["evals"]]
+    _assert_equal(_state(Path(full["checkpoint"])), _state(ckpt))
+
+
+def test_a_checkpoint_inside_an_episode_does_not_resume_identically_so_it_is_only_the_last(tmp_path):
+    """The control for the test above: without the env's generators (a checkpoint inside an episode) the
+    resumed run draws other episodes, and its updates part from the uninterrupted run's."""
+    kw = dict(steps=190, checkpoint_every=10_000, seed_drift=0.5)
+    full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
+    first = train_agent(config(tmp_path / "b", **{**kw, "steps": 150}), make_env=toy_factory())
+    assert torch.load(first["checkpoint"], weights_only=False)["extra"]["env_rng"] is None  # step 150: mid-episode
+    resumed = train_agent(config(tmp_path / "b", **kw, resume=first["checkpoint"]), make_env=toy_factory())
+    ref = [h for h in full["history"] if h["agent_step"] == 189]
+    got = [h for h in resumed["history"] if h["agent_step"] == 189]
+    assert ref and got and got != ref
+
+
 def test_a_buffer_handed_to_a_resumed_run_keeps_its_transitions_and_updates_at_once(tmp_path):
     """train_lecropfollow's carry_buffer: phase 2 resumes without a saved buffer but goes on filling phase 1's."""
     first = train_agent(config(tmp_path / "first", steps=130, save_buffer=False), make_env=toy_factory())

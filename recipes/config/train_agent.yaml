@@ -13,11 +13,14 @@ eval_episodes: 5            # planned together in one batched planner call per s
 eval_max_steps: 1000        # env steps per eval episode at most
 eval_overrides: {}          # crop_row: scenario fields of the evaluation (and keep_best's) world only, e.g.
                             # +eval_overrides.terrain={roughness:0.01,bump_height:0.03}: a validation world
-checkpoint_every: 2000      # env steps; written atomically to ${out}/checkpoint.pt
+checkpoint_every: 2000      # env steps; ${out}/checkpoint.pt is written atomically at the first episode end
+                            # after every checkpoint_every steps (and at the last step): resumes exactly
 keep_best: false            # also write ${out}/best.pt at each eval that ties or beats this invocation's best so far
                             # (evals of steps it trained itself: a resumed run never re-selects the resumed weights)
 save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
 buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
+buffer_dtype: float32       # float32 | float16 | bfloat16: the observations' dtype in the buffer (and its checkpoint);
+                            # float16 halves both (cast back to float32 when sampled)
 resume: null                # path to a checkpoint.pt to continue
 utd: 1                      # updates per agent step after seeding
 seed_drift: 0.0             # 0: uniform random seed actions (TorchRL's); > 0: a per-episode action bias

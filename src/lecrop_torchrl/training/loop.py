@@ -2,15 +2,21 @@
 
 Per agent step: collect one transition with the planner (``torchrl.collectors.Collector``, random actions for
 the first ``agent.seed_steps``: uniform, or biased with ``seed_drift > 0``) → hold it in the episode writer
-(whole episodes go to the replay buffer) → every ``checkpoint_every`` env steps write ``checkpoint.pt``
-atomically → updates (``agent.seed_steps`` pre-training updates once, then ``utd`` per step) → periodic
-evaluation on ``eval_episodes`` envs planned in one batch.
+(whole episodes go to the replay buffer) → at the first episode end after every ``checkpoint_every`` env steps
+write ``checkpoint.pt`` atomically → updates (``agent.seed_steps`` pre-training updates once, then ``utd`` per
+step) → periodic evaluation on ``eval_episodes`` envs planned in one batch, with the curves
+(``eval.csv``, ``curves.png``).
 
-A checkpoint is always taken *between* collection and update, so a resume first runs the updates of the
-checkpointed step with the saved RNG, buffer, optimisers and target nets: the next update is the one the
-uninterrupted run made. The episode in progress at the checkpoint is dropped (the simulator state is not
-saved) and a fresh episode starts. Where the policy and value learn from imagined latent rollouts: see
-:mod:`lecrop_torchrl.world_model.learner`.
+Exact resume. A checkpoint is taken *between* collection and update, and at an episode boundary: it holds
+the weights, target nets, optimisers, the replay buffer (with its sampler's generator), the torch / NumPy /
+Python RNG states and the env's own generators as they were before the reset that began the next episode
+(:mod:`~lecrop_torchrl.training.resume`). A resume puts the env's generators back before its collector resets
+the env (so it draws the episode the uninterrupted run drew), restores the global RNG, runs the updates and the
+evaluation of the checkpointed step and goes on: the run continues as the uninterrupted one would have, update
+for update (``tests/test_train_agent.py``). Evaluations draw from forked RNGs on envs reseeded each time, so they
+change nothing of the training stream. The final checkpoint (``steps`` reached) may fall inside an episode: one
+resumed from it to train further drops that episode (the simulator state is not saved). Where the policy and
+value learn from imagined latent rollouts: see :mod:`lecrop_torchrl.world_model.learner`.
 
 ``recipes/train_agent.py`` is the hydra entry point (``recipes/config/train_agent.yaml`` documents every key).
 """
@@ -33,8 +39,10 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from lecrop_torchrl.allocator import keep_freed_memory
 from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
+from lecrop_torchrl.training.curves import plot_training_curves
 from lecrop_torchrl.training.envs import env_factory, eval_env_factory, make_eval_env
 from lecrop_torchrl.training.replay import EpisodeWriter, make_buffer
+from lecrop_torchrl.training.resume import EnvRngSnapshot, find_rngs, set_rng_states
 from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
 from lecrop_torchrl.world_model import (
     AgentConfig,
@@ -45,11 +53,17 @@ from lecrop_torchrl.world_model import (
     read_checkpoint,
     save_checkpoint,
 )
-from lecrop_torchrl.world_model.checkpoint import set_rng_state
+from lecrop_torchrl.world_model.checkpoint import rng_state, set_rng_state
 
 #: ``step``: env.step calls (TD-MPC2's and TorchRL's count; dm_control's action repeat happens inside one);
 #: ``sim_step``: simulator control steps = step x action repeat
-EVAL_FIELDS = ["step", "sim_step", "return_mean", "return_std", "return_min", "return_max", "episodes", "wall_s"]
+#: ``length_mean``, ``terminated``: eval episodes' mean length and the fraction ended by a termination
+#: (crop_row: a collision); ``q_return_corr``: corr(Q(z, a), realised discounted return) over the eval steps;
+#: ``term_recall`` / ``term_false_pos``: the termination head's p(ended) > 0.5 on the ending / other eval
+#: transitions (episodic agents); ``train_*``: the training episodes finished since the previous row
+EVAL_FIELDS = ["step", "sim_step", "return_mean", "return_std", "return_min", "return_max", "episodes", "wall_s",
+               "length_mean", "terminated", "q_return_corr", "term_recall", "term_false_pos",
+               "train_return", "train_length", "train_terminated", "train_episodes"]
 
 
 class TrainingDiverged(RuntimeError):
@@ -57,23 +71,66 @@ class TrainingDiverged(RuntimeError):
 
 
 @torch.no_grad()
-def episode_returns(env: EnvBase, policy: Callable, *, max_steps: int) -> list[float]:
-    """Return of the first episode of each env of a batched ``env`` (deterministic planner)."""
+def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMpc2Agent | None = None,
+                  discount: float = 0.99) -> dict[str, Any]:
+    """The first episode of each env of a batched ``env`` (deterministic planner).
+
+    Returns ``returns``, ``lengths``, ``terminated`` (lists, one entry per env) and, with ``agent``, the value
+    diagnostics over all those steps: ``q_return_corr`` (Pearson correlation of the ensemble's mean
+    ``Q(h(o), a)`` of the executed action with the discounted return that followed it), ``term_recall`` and
+    ``term_false_pos`` (the termination head's ``p(ended | d(h(o), a)) > 0.5`` on the transitions that ended
+    the episode by a termination / on the others; NaN where there are none or the agent has no head).
+    """
     n = env.batch_size[0] if env.batch_size else 1
-    returns = torch.zeros(n)
+    returns, lengths = torch.zeros(n), torch.zeros(n)
+    terminated = torch.zeros(n, dtype=torch.bool)
     running = torch.ones(n, dtype=torch.bool)
+    steps: list[tuple[torch.Tensor, ...]] = []  # (running, reward, ended, terminated, q, p_end) per step
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         for _ in range(max_steps):
             td = policy(td)
+            q = p_end = torch.full((n,), float("nan"))
+            if agent is not None:
+                z = agent.encoder(td["observation"].reshape(n, -1).float())
+                a = td["action"].reshape(n, -1).float()
+                q = agent.q_ensemble.reduce_values(z, a, reduction="avg").reshape(n)
+                if agent.termination is not None:
+                    z_next = agent.world_model.dynamics.module(torch.cat([z, a], -1))
+                    p_end = torch.sigmoid(agent.termination.module(z_next)).reshape(n)
             td, td_next = env.step_and_maybe_reset(td)
             reward = td["next", "reward"].reshape(n)
+            term = td["next", "terminated"].reshape(n) & running
+            ended = td["next", "done"].reshape(n) & running
+            steps.append((running.clone(), reward, ended, term, q, p_end))
             returns += torch.where(running, reward, torch.zeros_like(reward))
+            lengths += running.float()
+            terminated |= term
             running &= ~td["next", "done"].reshape(n)
             td = td_next
             if not running.any():
                 break
-    return returns.tolist()
+    out: dict[str, Any] = {"returns": returns.tolist(), "lengths": lengths.tolist(),
+                           "terminated": terminated.tolist()}
+    if agent is None:
+        return out
+    ret = torch.zeros(n)  # discounted return that followed each step, episode by episode
+    qs, rets, ends, ps = [], [], [], []
+    for alive, reward, ended, term, q, p_end in reversed(steps):
+        ret = reward + discount * torch.where(ended, torch.zeros_like(ret), ret)
+        qs.append(q[alive]), rets.append(ret[alive]), ends.append(term[alive]), ps.append(p_end[alive])
+    q, ret, end, p = torch.cat(qs), torch.cat(rets), torch.cat(ends), torch.cat(ps)
+    ok = q.numel() > 2 and float(q.std()) > 1e-9 and float(ret.std()) > 1e-9
+    out["q_return_corr"] = float(torch.corrcoef(torch.stack([q, ret]))[0, 1]) if ok else float("nan")
+    hit = p > 0.5
+    out["term_recall"] = float(hit[end].float().mean()) if end.any() and not p.isnan().all() else float("nan")
+    out["term_false_pos"] = float(hit[~end].float().mean()) if (~end).any() and not p.isnan().all() else float("nan")
+    return out
+
+
+def episode_returns(env: EnvBase, policy: Callable, *, max_steps: int) -> list[float]:
+    """Return of the first episode of each env of a batched ``env`` (deterministic planner)."""
+    return episode_stats(env, policy, max_steps=max_steps)["returns"]
 
 
 def make_logger(kind: str, out: Path):
@@ -146,15 +203,19 @@ class AgentTraining:
             env = env.append_transform(self.planner.make_tensordict_primer())
         else:
             env = TransformedEnv(env, self.planner.make_tensordict_primer())
-        self.env = env
+        self.rng_snapshot = EnvRngSnapshot(find_rngs(env))
+        self.env = env.append_transform(self.rng_snapshot)
         if buffer is None:
             buffer = make_buffer(int(self.agent_cfg.buffer_size), self.agent_cfg.horizon, self.agent_cfg.batch_size,
-                                 storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(self.out / "buffer"))
+                                 storage=cfg.get("buffer_storage", "memory"), scratch_dir=str(self.out / "buffer"),
+                                 dtype=str(cfg.get("buffer_dtype", "float32")), seed=self.seed)
         self.buffer = buffer
         self.writer = EpisodeWriter(buffer)
         self.counters = {"agent_step": 0, "sim_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
         self.history: list[dict[str, float]] = []
         self.evals: list[dict[str, float]] = []
+        self.train_episodes: list[dict[str, float]] = []  # finished since the last evaluation row
+        self._checkpoint_due = False
         if self.payload is not None:
             self._restore()
         self.logger = make_logger(cfg.get("logger", "csv"), self.out)
@@ -184,14 +245,34 @@ class AgentTraining:
             print(f"train_agent: {cfg['resume']} holds no replay buffer (save_buffer=false): "
                   "resuming with an empty buffer, updates wait for the next finished episode", file=sys.stderr)
         self.evals = list(payload["extra"].get("evals", []))
+        self.train_episodes = list(payload["extra"].get("train_episodes", []))
         self.writer.episodes = self.counters["episodes"]
+        if payload["extra"].get("env_rng") is None and self.counters["agent_step"] < self.total_steps:
+            print(f"train_agent: {cfg['resume']} was taken inside an episode (the run's final checkpoint): "
+                  "that episode is dropped and a fresh one starts", file=sys.stderr)
+
+    def _restore_env_rng(self) -> None:
+        """Put the env's generators where they were before the reset that began the checkpoint's next episode.
+
+        One reset first: state an env draws once and keeps (crop_row's field of a scenario without
+        ``randomize``) is drawn by a fresh env's first reset from its seed, as the uninterrupted run drew it.
+        """
+        states = self.payload["extra"].get("env_rng") if self.payload is not None else None
+        if states is None:
+            return
+        self.env.reset()
+        set_rng_states(self.rng_snapshot.rngs, states, where=f"checkpoint {self.cfg['resume']}")
 
     def _wall_s(self) -> float:
         """Wall-clock time of the whole run, summed over resumes (for the shipped agent's manifest)."""
         return self.prior_wall_s + time.time() - self.t0
 
     def save(self) -> None:
-        extra: dict[str, Any] = {"evals": self.evals, "config": self.cfg, "wall_s": self._wall_s()}
+        """Write ``checkpoint.pt``; exact to resume from when no episode is in progress (``env_rng`` set)."""
+        at_boundary = not self.writer.pending
+        extra: dict[str, Any] = {"evals": self.evals, "train_episodes": self.train_episodes, "config": self.cfg,
+                                 "wall_s": self._wall_s(),
+                                 "env_rng": self.rng_snapshot.before_reset if at_boundary else None}
         if self.cfg.get("save_buffer", True):
             extra["buffer"] = self.buffer.state_dict()
         save_checkpoint(self.ckpt_path, self.agent, self.learner, counters=self.counters, extra=extra)
@@ -217,13 +298,28 @@ class AgentTraining:
         for k, v in metrics.items():
             self.logger.log_scalar(f"train/{k}", v, step=self.counters["agent_step"])
 
-    def maybe_evaluate(self, step: int) -> None:
-        if step % self.eval_every and step != self.total_steps:
-            return
+    def _evaluate(self) -> dict[str, Any]:
+        """The evaluation episodes, on forked RNGs: the same episodes (envs reseeded) and the same planner
+        noise at every evaluation, and the training RNG stream left as it was."""
         if self.eval_env is None:
             self.eval_env = make_eval_env(self.eval_factory, int(self.cfg["eval_episodes"]), self.seed + 10_000,
                                           self.eval_planner.make_tensordict_primer)
-        returns = torch.tensor(episode_returns(self.eval_env, self.eval_planner, max_steps=self.max_eval_steps))
+        saved = rng_state()
+        try:
+            torch.manual_seed(self.seed + 20_000)
+            self.eval_env.set_seed(self.seed + 10_000)
+            return episode_stats(self.eval_env, self.eval_planner, max_steps=self.max_eval_steps, agent=self.agent,
+                                 discount=float(self.agent_cfg.discount))
+        finally:
+            set_rng_state(saved)
+
+    def maybe_evaluate(self, step: int) -> None:
+        if step % self.eval_every and step != self.total_steps:
+            return
+        stats = self._evaluate()
+        returns = torch.tensor(stats["returns"])
+        train = self.train_episodes
+        mean = (lambda k: sum(e[k] for e in train) / len(train) if train else float("nan"))  # noqa: E731
         row = {
             "step": step,
             "sim_step": step * self.repeat,
@@ -233,11 +329,19 @@ class AgentTraining:
             "return_max": float(returns.max()),
             "episodes": len(returns),
             "wall_s": round(time.time() - self.t0, 1),
+            "length_mean": sum(stats["lengths"]) / len(returns),
+            "terminated": sum(stats["terminated"]) / len(returns),
+            **{k: round(stats[k], 4) for k in ("q_return_corr", "term_recall", "term_false_pos")},
+            "train_return": mean("return"), "train_length": mean("length"), "train_terminated": mean("terminated"),
+            "train_episodes": len(train),
         }
+        self.train_episodes = []
         self.evals.append(row)
         with self.eval_csv.open("a", newline="") as f:
             csv.DictWriter(f, EVAL_FIELDS).writerow(row)
-        self.logger.log_scalar("eval/return", row["return_mean"], step=step)
+        plot_training_curves(self.evals, self.out / "curves.png", title=str(self.out.name))
+        for k in ("return_mean", "length_mean", "terminated", "q_return_corr", "term_recall"):
+            self.logger.log_scalar("eval/return" if k == "return_mean" else f"eval/{k}", row[k], step=step)
         fresh = [e["return_mean"] for e in self.evals if e["step"] > self.started_at]
         if self.cfg.get("keep_best", False) and fresh and row["return_mean"] >= max(fresh):
             # model selection on the training world's own evaluation, or on the validation world that
@@ -251,15 +355,31 @@ class AgentTraining:
         """Train to ``cfg.steps`` env steps; returns a summary (also written to ``summary.json``)."""
         counters = self.counters
         self.bar = _progress(self.total_steps, counters["agent_step"], bool(self.cfg.get("progress", True)))
-        if self.payload is not None and counters["agent_step"]:
-            # finish the checkpointed iteration: its updates (with the saved RNG) and eval
-            set_rng_state(self.payload["rng"])
-            self.update(counters["agent_step"])
-            self.maybe_evaluate(counters["agent_step"])
+        collector = None
         if counters["agent_step"] < self.total_steps:
-            self._collect_and_learn()
-        if self.bar is not None:
-            self.bar.close()
+            # the collector resets the env when it is built: with the env's generators as they were before the
+            # uninterrupted run's reset of that episode
+            self._restore_env_rng()
+            collector = self._make_collector()
+        try:
+            if self.payload is not None and counters["agent_step"]:
+                # finish the checkpointed iteration: its updates (with the saved RNG) and eval
+                set_rng_state(self.payload["rng"])
+                self.update(counters["agent_step"])
+                self.maybe_evaluate(counters["agent_step"])
+            if collector is not None:
+                self._collect_and_learn(collector)
+        finally:
+            if collector is not None:
+                collector.shutdown()
+            if self.eval_env is not None:
+                # now, not whenever the garbage collector gets to it: closing a TorchRL batched env resets
+                # torch's thread count, which changes the float rounding of whatever runs next in the process
+                self.eval_env.close()
+                self.eval_env = None
+                torch.set_num_threads(int(self.cfg.get("threads", 1)))
+            if self.bar is not None:
+                self.bar.close()
         summary = {
             "out": str(self.out),
             "checkpoint": str(self.ckpt_path),
@@ -273,37 +393,41 @@ class AgentTraining:
         summary["buffer"] = self.buffer
         return summary
 
-    def _collect_and_learn(self) -> None:
-        counters = self.counters
-        collector = Collector(
+    def _make_collector(self) -> Collector:
+        return Collector(
             self.env,
             self.planner,
             frames_per_batch=1,
             total_frames=-1,
-            init_random_frames=max(0, self.agent_cfg.seed_steps - counters["agent_step"]),
+            init_random_frames=max(0, self.agent_cfg.seed_steps - self.counters["agent_step"]),
         )
-        try:
-            for data in collector:
-                counters["agent_step"] += 1
-                counters["sim_step"] += self.repeat
-                step = counters["agent_step"]
-                for ret in self.writer.add(data):
-                    counters["episodes"] += 1
-                    self.logger.log_scalar("train/episode_return", ret, step=step)
-                if step % self.ckpt_every == 0 or step >= self.total_steps:
-                    self.save()
-                if step >= self.total_steps and self.cfg.get("stop_before_update", False):
-                    break
-                self.update(step)
-                self.maybe_evaluate(step)
-                if self.bar is not None:
-                    self.bar.update(1)
-                    self.bar.set_postfix(episodes=counters["episodes"],
-                                         sps=f"{step / max(time.time() - self.t0, 1e-9):.1f}", refresh=False)
-                if step >= self.total_steps:
-                    break
-        finally:
-            collector.shutdown()
+
+    def _collect_and_learn(self, collector: Collector) -> None:
+        counters = self.counters
+        for data in collector:
+            counters["agent_step"] += 1
+            counters["sim_step"] += self.repeat
+            step = counters["agent_step"]
+            for episode in self.writer.add(data):
+                counters["episodes"] += 1
+                self.train_episodes.append(episode)
+                self.logger.log_scalar("train/episode_return", episode["return"], step=step)
+            self._checkpoint_due |= step % self.ckpt_every == 0
+            # a due checkpoint waits for the episode's end (an exact resume needs no simulator state)
+            if (self._checkpoint_due and not self.writer.pending) or step >= self.total_steps:
+                self.save()
+                self._checkpoint_due = False
+            if step >= self.total_steps and self.cfg.get("stop_before_update", False):
+                break
+            self.update(step)
+            self.maybe_evaluate(step)
+            if self.bar is not None:
+                self.bar.update(1)
+                self.bar.set_postfix(episodes=counters["episodes"],
+                                     sps=f"{(step - self.started_at) / max(time.time() - self.t0, 1e-9):.1f}",
+                                     refresh=False)
+            if step >= self.total_steps:
+                break
 
 
 def train_agent(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None = None,
@@ -312,4 +436,5 @@ def train_agent(cfg: dict[str, Any], make_env: Callable[[int], EnvBase] | None =
     return AgentTraining(cfg, make_env, buffer).run()
 
 
-__all__ = ["EVAL_FIELDS", "AgentTraining", "TrainingDiverged", "episode_returns", "make_logger", "train_agent"]
+__all__ = ["EVAL_FIELDS", "AgentTraining", "TrainingDiverged", "episode_returns", "episode_stats", "make_logger",
+           "train_agent"]

@@ -5,6 +5,12 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+from torchrl.envs import DTypeCastTransform
+
+#: ``buffer_dtype`` names -> the dtype observations are stored in
+STORAGE_DTYPES = {"float32": torch.float32, "float16": torch.float16, "bfloat16": torch.bfloat16}
+#: observation keys of a stored transition (what ``buffer_dtype`` compresses)
+OBS_KEYS = ["observation", ("next", "observation")]
 
 #: Keys stored in the replay buffer (what ``TdMpc2Loss`` and the slice sampler need).
 BUFFER_KEYS = [
@@ -18,9 +24,16 @@ BUFFER_KEYS = [
 
 
 def make_buffer(
-    capacity: int, horizon: int, batch_size: int, *, storage: str = "memory", scratch_dir: str | None = None
+    capacity: int, horizon: int, batch_size: int, *, storage: str = "memory", scratch_dir: str | None = None,
+    dtype: str = "float32", seed: int | None = None,
 ) -> TensorDictReplayBuffer:
     """Replay of whole episodes; samples ``[batch_size, horizon]`` sub-trajectories.
+
+    ``dtype``: what the observations are stored in (``float16`` halves the memory and the checkpoint, and
+    keeps 11 significant bits of a heatmap pixel); TorchRL's ``DTypeCastTransform`` casts them on the way
+    in (its inverse, at ``extend``) and back to float32 on the way out (at ``sample``). ``seed``: the
+    sampler draws from a generator of its own, seeded so, which the buffer's ``state_dict`` carries (a
+    resumed run samples what the uninterrupted one did); ``None``: the global torch RNG.
 
     ``horizon`` transitions carry ``horizon + 1`` observations (``observation`` and
     ``("next", "observation")``), i.e. the H+1-long slices TD-MPC2 trains on. The storage is
@@ -34,6 +47,11 @@ def make_buffer(
         store = LazyMemmapStorage(capacity, scratch_dir=scratch_dir)
     else:
         raise ValueError(f"buffer_storage={storage!r}: expected 'memory' or 'memmap'")
+    if dtype not in STORAGE_DTYPES:
+        raise ValueError(f"buffer_dtype={dtype!r}: expected one of {sorted(STORAGE_DTYPES)}")
+    transform = None
+    if STORAGE_DTYPES[dtype] is not torch.float32:
+        transform = DTypeCastTransform(STORAGE_DTYPES[dtype], torch.float32, in_keys=OBS_KEYS, in_keys_inv=OBS_KEYS)
     return TensorDictReplayBuffer(
         storage=store,
         sampler=SliceSampler(
@@ -44,6 +62,8 @@ def make_buffer(
             truncated_key=None,
         ),
         batch_size=batch_size * horizon,
+        transform=transform,
+        generator=None if seed is None else torch.Generator().manual_seed(int(seed)),
     )
 
 
@@ -60,8 +80,9 @@ class EpisodeWriter:
         self.pending: list[TensorDictBase] = []
         self.episodes = 0
 
-    def add(self, step: TensorDictBase) -> list[float]:
-        """Add one transition (batch ``[1]`` or ``[]``); returns the returns of episodes it ended."""
+    def add(self, step: TensorDictBase) -> list[dict[str, float]]:
+        """Add one transition (batch ``[1]`` or ``[]``); returns ``{"return", "length", "terminated"}`` of the
+        episode it ended (an empty list while the episode goes on)."""
         step = step.reshape(-1)[0].select(*BUFFER_KEYS).clone()
         self.pending.append(step)
         if not bool(step["next", "done"].any()):
@@ -70,4 +91,5 @@ class EpisodeWriter:
         self.pending = []
         self.buffer.extend(episode)
         self.episodes += 1
-        return [float(episode["next", "reward"].sum())]
+        return [{"return": float(episode["next", "reward"].sum()), "length": float(len(episode)),
+                 "terminated": float(episode["next", "terminated"].any())}]

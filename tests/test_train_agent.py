@@ -311,3 +311,70 @@ def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
     summary = train_agent(cfg, make_env=toy_factory())
     assert summary["counters"]["agent_step"] == 120 and summary["counters"]["sim_step"] == 240
     assert [(e["step"], e["sim_step"]) for e in summary["evals"]] == [(60, 120)]
+
+
+class Cliff(EnvBase):
+    """A cart on a ledge: v' = clip(v + 0.2a, ±1), x' = x + 0.2v'; falling off (|x'| > 1) terminates; reward 1
+    a step alive; 100 steps. Starts x0 ~ U(-0.9, 0.9), v0 ~ U(-1, 1): near the edge and moving outwards the
+    cart cannot brake in time, so some starts are lost whatever the agent does. Observation (x, v)."""
+
+    def __init__(self, seed: int = 0):
+        super().__init__(batch_size=torch.Size([]))
+        self.observation_spec = Composite(observation=Unbounded(shape=(2,)))
+        self.action_spec = Bounded(-1.0, 1.0, shape=(1,))
+        self.reward_spec = Unbounded(shape=(1,))
+        self._set_seed(seed)
+
+    def _set_seed(self, seed):
+        self.rng = torch.Generator().manual_seed(int(seed or 0))
+
+    def _flags(self, done, terminated):
+        return {"done": torch.tensor([done]), "terminated": torch.tensor([terminated]),
+                "truncated": torch.tensor([done and not terminated])}
+
+    def _reset(self, td):
+        self.x = torch.rand((), generator=self.rng) * 1.8 - 0.9
+        self.v = torch.rand((), generator=self.rng) * 2 - 1
+        self.t = 0
+        return TensorDict({"observation": torch.stack([self.x, self.v]), **self._flags(False, False)}, [])
+
+    def _step(self, td):
+        self.v = (self.v + 0.2 * td["action"].reshape(())).clamp(-1, 1)
+        self.x = self.x + 0.2 * self.v
+        self.t += 1
+        fell = bool(self.x.abs() > 1)
+        return TensorDict({"observation": torch.stack([self.x, self.v]), "reward": torch.ones(1),
+                           **self._flags(fell or self.t >= 100, fell)}, [])
+
+
+@pytest.mark.slow
+def test_the_value_learns_which_states_are_lost_corr_q_return_rises(tmp_path):
+    """A learning signal, not a constant: on held-out episodes of random actions (which fall off the ledge
+    at all kinds of times), corr(Q(h(o), a), discounted return that followed) of the agent after 300 steps is
+    high, where the untrained agent's is undefined (a constant Q) or low. Discount 0.8: the return is
+    mostly whether the cart falls within a few steps, not how many steps the episode had left."""
+    from torchrl.envs import SerialEnv
+
+    from lecrop_torchrl.training import episode_stats
+    from lecrop_torchrl.world_model import agent_from_checkpoint
+
+    torch.manual_seed(0)
+    cfg = config(tmp_path, steps=300)
+    cfg["agent"].update(episodic=True, discount=0.8)
+    make = lambda seed: TransformedEnv(Cliff(seed), InitTracker())  # noqa: E731
+    summary = train_agent(cfg, make_env=make)
+    held_out = SerialEnv(16, [lambda i=i: make(500 + i) for i in range(16)])
+    random_actions = lambda td: td.set("action", held_out.action_spec.rand())  # noqa: E731
+
+    def corr(agent):
+        held_out.set_seed(500)
+        torch.manual_seed(1)
+        stats = episode_stats(held_out, random_actions, max_steps=100, agent=agent, discount=0.8)
+        assert sum(stats["terminated"]) >= 8  # episodes that include failures
+        return stats["q_return_corr"]
+
+    untrained = corr(TdMpc2Agent(AgentConfig.from_dict(cfg["agent"]), 2, 1))
+    trained = corr(agent_from_checkpoint(summary["checkpoint"]))
+    before = 0.0 if untrained != untrained else untrained  # NaN: Q constant (the zero-initialised head)
+    print(f"corr(Q, return): untrained {untrained}, trained {trained}")
+    assert trained > 0.4 and trained > before + 0.3, (untrained, trained)  # measured: NaN, then 0.57

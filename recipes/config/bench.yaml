@@ -1,5 +1,5 @@
 # recipes/bench.py: speed figures measured side by side in one run (median of repeats).
-section: env        # env | agent | backbone | eval | deploy | all
+section: env        # env | agent | backbone | eval | deploy | train | all
 out: null           # also write the figures as JSON here
 threads: 1          # torch.set_num_threads for the run
 keep_freed_memory: true  # agent section: glibc keeps freed heap memory from then on (lecrop_torchrl.allocator)
@@ -18,6 +18,12 @@ deploy_warmup: 5
 deploy_threads: [1, 2]
 deploy_runtimes: [torch, onnx]
 deploy_configs: [shipped, paper]  # shipped checkpoints; paper: recipes/config/agent/paper.yaml, random weights
+train_config: lecropfollow           # train section: the training loop of recipes/config/<this>.yaml ...
+train_perceptions: [analytic, backbone]  # ... with these heatmaps
+train_seed_steps: 40                 # seed steps before the timed ones (one pre-training update)
+train_steps: 60                      # timed env steps, one update each
+train_buffer: 4000                   # replay capacity (transitions) of the timed run
+train_env_steps: 40                  # env steps of the sim / render / heatmap split
 
 defaults:
   - _self_

@@ -23,6 +23,12 @@ buffer_dtype: float32       # float32 | float16 | bfloat16: the observations' dt
                             # float16 halves both (cast back to float32 when sampled)
 resume: null                # path to a checkpoint.pt to continue
 utd: 1                      # updates per agent step after seeding
+collector:                  # how transitions are collected (TorchRL collectors)
+  kind: sync                # sync: torchrl.collectors.Collector in this process; ray: a RayCollector of `workers`
+                            # remote Collectors, one env each, stepped in lockstep (one batch = one step of each)
+  workers: 2                # kind=ray: envs / Ray actors (1 CPU each); env seeds seed, seed + 1, ...
+  address: null             # kind=ray: a Ray cluster's address; null starts a local cluster with `workers` CPUs
+  worker_memory_gb: 2.0     # kind=ray: memory reserved per actor
 seed_drift: 0.0             # 0: uniform random seed actions (TorchRL's); > 0: a per-episode action bias
                             # ~ U(+-seed_drift) (fraction of the half range) plus N(0, 0.3) noise
 pretrain_updates: null      # updates when seeding ends (default: agent.seed_steps, as TD-MPC2)

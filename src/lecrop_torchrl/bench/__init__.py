@@ -3,4 +3,4 @@
 A section is a module here with ``measure(options) -> dict`` and ``table(figures) -> str``.
 """
 
-SECTIONS = ("env", "agent", "backbone", "eval", "deploy")
+SECTIONS = ("env", "agent", "backbone", "eval", "deploy", "train")

@@ -24,6 +24,7 @@ value learn from imagined latent rollouts: see :mod:`lecrop_torchrl.world_model.
 from __future__ import annotations
 
 import csv
+import functools
 import sys
 import time
 from collections.abc import Callable
@@ -33,7 +34,7 @@ from typing import Any
 import torch
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
-from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.envs import EnvBase, Transform, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from lecrop_torchrl.allocator import keep_freed_memory
@@ -133,6 +134,39 @@ def episode_returns(env: EnvBase, policy: Callable, *, max_steps: int) -> list[f
     return episode_stats(env, policy, max_steps=max_steps)["returns"]
 
 
+def collection_env(env: EnvBase, primer: Transform, drift: float) -> TransformedEnv:
+    """``env`` as the collector steps it: with the planner's primer (its warm start), and the drifting seed
+    actions of ``seed_drift > 0`` (:class:`~.seed_actions.BiasedRandomActionEnv`)."""
+    if drift > 0:
+        return BiasedRandomActionEnv(env, primer, drift=drift)
+    if isinstance(env, TransformedEnv):
+        return env.append_transform(primer)
+    return TransformedEnv(env, primer)
+
+
+def _remote_env(factory: Callable[[int], EnvBase], seed: int, primer: Transform, drift: float) -> TransformedEnv:
+    """A Ray worker's env (built in the worker: a MuJoCo env does not travel between processes)."""
+    return collection_env(factory(seed), primer, drift)
+
+
+#: ``collector`` config keys and their defaults (``recipes/config/train_agent.yaml``)
+COLLECTOR_DEFAULTS = {"kind": "sync", "workers": 2, "address": None, "worker_memory_gb": 2.0}
+
+
+def collector_config(cfg: dict[str, Any] | None) -> dict[str, Any]:
+    """The ``collector`` section with its defaults; a clear error for an unknown key or kind."""
+    cfg = dict(cfg or {})
+    unknown = sorted(set(cfg) - set(COLLECTOR_DEFAULTS))
+    if unknown:
+        raise ValueError(f"collector: unknown key(s) {unknown}; expected {sorted(COLLECTOR_DEFAULTS)}")
+    out = {**COLLECTOR_DEFAULTS, **cfg}
+    if out["kind"] not in ("sync", "ray"):
+        raise ValueError(f"collector.kind={out['kind']!r}: expected 'sync' or 'ray'")
+    if int(out["workers"]) < 1:
+        raise ValueError(f"collector.workers={out['workers']!r}: expected >= 1")
+    return out
+
+
 def make_logger(kind: str, out: Path):
     """A TorchRL logger writing under ``out``: ``csv``, ``tensorboard`` or ``wandb`` (offline)."""
     if kind == "csv":
@@ -196,13 +230,10 @@ class AgentTraining:
         self.learner = TdMpc2Learner(self.agent, bf16=bf16)
         self.planner = BatchedTdMpc2Planner(self.agent, expose_plan=False, bf16=bf16)
         self.eval_planner = BatchedTdMpc2Planner(self.agent, expose_plan=False, bf16=bf16)
-        drift = float(cfg.get("seed_drift") or 0.0)
-        if drift > 0:
-            env = BiasedRandomActionEnv(env, self.planner.make_tensordict_primer(), drift=drift)
-        elif isinstance(env, TransformedEnv):
-            env = env.append_transform(self.planner.make_tensordict_primer())
-        else:
-            env = TransformedEnv(env, self.planner.make_tensordict_primer())
+        self.drift = float(cfg.get("seed_drift") or 0.0)
+        self.factory = factory
+        env = collection_env(env, self.planner.make_tensordict_primer(), self.drift)
+        self.collector_cfg = collector_config(cfg.get("collector"))
         self.rng_snapshot = EnvRngSnapshot(find_rngs(env))
         self.env = env.append_transform(self.rng_snapshot)
         if buffer is None:
@@ -269,7 +300,8 @@ class AgentTraining:
 
     def save(self) -> None:
         """Write ``checkpoint.pt``; exact to resume from when no episode is in progress (``env_rng`` set)."""
-        at_boundary = not self.writer.pending
+        # a Ray worker's env generators stay in the worker: its resume starts fresh episodes
+        at_boundary = not self.writer.in_progress and self.collector_cfg["kind"] == "sync"
         extra: dict[str, Any] = {"evals": self.evals, "train_episodes": self.train_episodes, "config": self.cfg,
                                  "wall_s": self._wall_s(),
                                  "env_rng": self.rng_snapshot.before_reset if at_boundary else None}
@@ -313,8 +345,10 @@ class AgentTraining:
         finally:
             set_rng_state(saved)
 
-    def maybe_evaluate(self, step: int) -> None:
-        if step % self.eval_every and step != self.total_steps:
+    def maybe_evaluate(self, step: int, due: bool | None = None) -> None:
+        """Evaluate where ``due`` (default: ``step`` is a multiple of ``eval_every``) or at the last step."""
+        due = step % self.eval_every == 0 if due is None else due
+        if not due and step < self.total_steps:
             return
         stats = self._evaluate()
         returns = torch.tensor(stats["returns"])
@@ -393,36 +427,58 @@ class AgentTraining:
         summary["buffer"] = self.buffer
         return summary
 
-    def _make_collector(self) -> Collector:
-        return Collector(
-            self.env,
-            self.planner,
-            frames_per_batch=1,
-            total_frames=-1,
-            init_random_frames=max(0, self.agent_cfg.seed_steps - self.counters["agent_step"]),
-        )
+    def _make_collector(self):
+        """TorchRL's ``Collector`` on this process's env (``collector.kind=sync``), or a ``RayCollector`` of
+        ``collector.workers`` remote ``Collector``s (``kind=ray``), one env each, stepped in lockstep: a batch
+        is one step of every worker's env, the planner's weights sent to the workers before each batch."""
+        seeding = max(0, self.agent_cfg.seed_steps - self.counters["agent_step"])
+        ccfg = self.collector_cfg
+        if ccfg["kind"] == "sync":
+            return Collector(self.env, self.planner, frames_per_batch=1, total_frames=-1,
+                             init_random_frames=seeding)
+        import ray
+        from torchrl.collectors.distributed import RayCollector
 
-    def _collect_and_learn(self, collector: Collector) -> None:
+        n = int(ccfg["workers"])
+        primer = self.planner.make_tensordict_primer()
+        makers = [functools.partial(_remote_env, self.factory, self.seed + i, primer, self.drift) for i in range(n)]
+        remaining = self.total_steps - self.counters["agent_step"]
+        init = {"address": ccfg["address"], "include_dashboard": False, "log_to_driver": False}
+        if ccfg["address"] is None:
+            init["num_cpus"] = n  # a local cluster
+        collector = RayCollector(
+            makers, self.planner, frames_per_batch=n, total_frames=-(-remaining // n) * n, sync=True,
+            num_collectors=n, init_random_frames=-(-seeding // n) * n, update_after_each_batch=True,
+            ray_init_config=None if ray.is_initialized() else init,
+            remote_configs={"num_cpus": 1, "memory": int(float(ccfg["worker_memory_gb"]) * 1024**3)},
+        )
+        collector.update_policy_weights_()  # connects the weight sync and sends this run's (resumed) weights
+        return collector
+
+    def _collect_and_learn(self, collector) -> None:
         counters = self.counters
         for data in collector:
-            counters["agent_step"] += 1
-            counters["sim_step"] += self.repeat
+            n = data.numel()  # one transition per env: 1, or collector.workers
+            before = counters["agent_step"]
+            counters["agent_step"] += n
+            counters["sim_step"] += self.repeat * n
             step = counters["agent_step"]
             for episode in self.writer.add(data):
                 counters["episodes"] += 1
                 self.train_episodes.append(episode)
                 self.logger.log_scalar("train/episode_return", episode["return"], step=step)
-            self._checkpoint_due |= step % self.ckpt_every == 0
+            self._checkpoint_due |= before // self.ckpt_every < step // self.ckpt_every
             # a due checkpoint waits for the episode's end (an exact resume needs no simulator state)
-            if (self._checkpoint_due and not self.writer.pending) or step >= self.total_steps:
+            if (self._checkpoint_due and not self.writer.in_progress) or step >= self.total_steps:
                 self.save()
                 self._checkpoint_due = False
             if step >= self.total_steps and self.cfg.get("stop_before_update", False):
                 break
-            self.update(step)
-            self.maybe_evaluate(step)
+            for s in range(before + 1, step + 1):  # one update (utd) per env step
+                self.update(s)
+            self.maybe_evaluate(step, due=before // self.eval_every < step // self.eval_every)
             if self.bar is not None:
-                self.bar.update(1)
+                self.bar.update(n)
                 self.bar.set_postfix(episodes=counters["episodes"],
                                      sps=f"{(step - self.started_at) / max(time.time() - self.t0, 1e-9):.1f}",
                                      refresh=False)

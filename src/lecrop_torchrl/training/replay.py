@@ -72,24 +72,35 @@ class EpisodeWriter:
 
     TorchRL collectors would otherwise write every frame at once, so the episode in
     progress would get a full share of each uniform slice batch; TD-MPC2's reference code
-    adds only finished episodes, which is what this does.
+    adds only finished episodes, which is what this does. A batch of ``n`` transitions is one
+    step of ``n`` envs (a ``RayCollector``'s workers): each env's episode is held apart.
     """
 
     def __init__(self, buffer: TensorDictReplayBuffer) -> None:
         self.buffer = buffer
-        self.pending: list[TensorDictBase] = []
+        self.pending: dict[int, list[TensorDictBase]] = {}
         self.episodes = 0
 
+    @property
+    def in_progress(self) -> bool:
+        """Whether some env's episode has begun and not ended."""
+        return any(self.pending.values())
+
     def add(self, step: TensorDictBase) -> list[dict[str, float]]:
-        """Add one transition (batch ``[1]`` or ``[]``); returns ``{"return", "length", "terminated"}`` of the
-        episode it ended (an empty list while the episode goes on)."""
-        step = step.reshape(-1)[0].select(*BUFFER_KEYS).clone()
-        self.pending.append(step)
-        if not bool(step["next", "done"].any()):
-            return []
-        episode = torch.stack(self.pending, 0).contiguous()
-        self.pending = []
-        self.buffer.extend(episode)
-        self.episodes += 1
-        return [{"return": float(episode["next", "reward"].sum()), "length": float(len(episode)),
-                 "terminated": float(episode["next", "terminated"].any())}]
+        """Add one step (batch ``[]``, ``[1]`` or ``[n]``: one transition per env); returns ``{"return",
+        "length", "terminated"}`` of each episode it ended."""
+        steps = step.reshape(-1).select(*BUFFER_KEYS)
+        ended = []
+        for i in range(steps.shape[0]):
+            transition = steps[i].clone()
+            pending = self.pending.setdefault(i, [])
+            pending.append(transition)
+            if not bool(transition["next", "done"].any()):
+                continue
+            episode = torch.stack(pending, 0).contiguous()
+            self.pending[i] = []
+            self.buffer.extend(episode)
+            self.episodes += 1
+            ended.append({"return": float(episode["next", "reward"].sum()), "length": float(len(episode)),
+                          "terminated": float(episode["next", "terminated"].any())})
+        return ended

@@ -313,20 +313,10 @@ def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
     assert [(e["step"], e["sim_step"]) for e in summary["evals"]] == [(60, 120)]
 
 
-class Cliff(EnvBase):
+class Cliff(Toy1D):
     """A cart on a ledge: v' = clip(v + 0.2a, ±1), x' = x + 0.2v'; falling off (|x'| > 1) terminates; reward 1
-    a step alive; 100 steps. Starts x0 ~ U(-0.9, 0.9), v0 ~ U(-1, 1): near the edge and moving outwards the
-    cart cannot brake in time, so some starts are lost whatever the agent does. Observation (x, v)."""
-
-    def __init__(self, seed: int = 0):
-        super().__init__(batch_size=torch.Size([]))
-        self.observation_spec = Composite(observation=Unbounded(shape=(2,)))
-        self.action_spec = Bounded(-1.0, 1.0, shape=(1,))
-        self.reward_spec = Unbounded(shape=(1,))
-        self._set_seed(seed)
-
-    def _set_seed(self, seed):
-        self.rng = torch.Generator().manual_seed(int(seed or 0))
+    a step alive; 100 steps. Starts x0 ~ U(-0.9, 0.9), v0 ~ U(-1, 1). Observation (x, v); Toy1D's specs and
+    seeding."""
 
     def _flags(self, done, terminated):
         return {"done": torch.tensor([done]), "terminated": torch.tensor([terminated]),

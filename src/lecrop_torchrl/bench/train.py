@@ -2,7 +2,8 @@
 
 The loop is :class:`~lecrop_torchrl.training.AgentTraining` on ``recipes/config/<train_config>.yaml`` (the
 shipped agent's: cpu agent, one update per env step), once per perception in ``train_perceptions``. It seeds
-for ``train_seed_steps`` steps (one pre-training update), then times ``train_steps`` steps: the collector's
+for ``train_seed_steps`` steps (one pre-training update; episodes of that many steps, so that one has
+ended and the updates run), then times ``train_steps`` steps: the collector's
 step (env + planner act), the planner act alone, the update, and the rest (episode writer, checkpoints off).
 Evaluations are excluded from the rate and timed apart (the one at the last step). The env step is split
 apart in separate measurements on the same scenario: the simulator alone, the camera render, the heatmap
@@ -69,6 +70,9 @@ def _loop(perception: str, options: dict[str, Any], out: str) -> dict[str, Any]:
         f"eval_every={10**9}", f"checkpoint_every={10**9}", "save_buffer=false", "progress=false",
         f"agent.buffer_size={int(options.get('train_buffer', 4000))}", f"threads={int(options.get('threads', 1))}",
         f"out={out}/{perception}",
+        # episodes of train_seed_steps steps: the seeding ends with a finished episode in the buffer, so every
+        # timed step makes its update (updates wait for a first finished episode)
+        f"+env.overrides.max_steps={warm}",
     ])
     tr = AgentTraining(cfg)
     spent = {"act": 0.0, "update": 0.0, "eval": 0.0}

@@ -108,6 +108,89 @@ def test_kill_and_resume_continues_and_repeats_the_next_update(tmp_path):
     assert ref and got == ref  # the update after the checkpoint is exactly the uninterrupted one
 
 
+class Killed(Exception):
+    """Stands in for SIGKILL: the run stops in the middle of an iteration, writing nothing more."""
+
+
+def _state(path):
+    """A checkpoint's weights, optimisers, counters, RNGs and buffer (the storage's written rows only: the
+    rest of a lazily allocated storage is uninitialised memory)."""
+    payload = torch.load(path, weights_only=False)
+    buffer = payload["extra"]["buffer"]
+    storage = buffer["_storage"]
+    rows = lambda x: {k: rows(v) for k, v in x.items()} if isinstance(x, dict) else x[: storage["_len"]]  # noqa: E731
+    rest = {k: v for k, v in buffer.items() if k != "_storage"}
+    return (payload["agent"], payload["learner"], payload["counters"], payload["rng"]["torch"],
+            payload["extra"]["env_rng"], rows(storage["_storage"]), rest)
+
+
+def _assert_equal(a, b, where=""):
+    if isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), where
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            _assert_equal(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_equal(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, where
+
+
+def test_a_run_killed_mid_episode_resumes_and_ends_bit_identical_to_an_uninterrupted_one(tmp_path, monkeypatch):
+    """Kill at step 230 (inside an episode, after an evaluation and two checkpoints), resume from the
+    checkpoint in a fresh AgentTraining, train on to 300: every update from the checkpoint on, the final
+    weights, target nets, optimisers, value scale, counters and replay buffer equal the uninterrupted run's.
+
+    Seed actions drift (seed_drift: the env wrapper's bias), the buffer stores float16 observations, and
+    evaluations run between checkpoints: none of them may perturb the resumed stream."""
+    from lecrop_torchrl.training import AgentTraining
+
+    kw = dict(steps=300, checkpoint_every=100, eval_every=110, eval_episodes=2, seed_drift=0.5,
+              buffer_dtype="float16")
+    full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
+
+    killed_cfg = config(tmp_path / "killed", **kw)
+    original = AgentTraining.update
+
+    def update_then_die(self, step):
+        if step == 230:
+            raise Killed
+        original(self, step)
+
+    monkeypatch.setattr(AgentTraining, "update", update_then_die)
+    with pytest.raises(Killed):
+        train_agent(killed_cfg, make_env=toy_factory())
+    monkeypatch.setattr(AgentTraining, "update", original)
+    ckpt = Path(killed_cfg["out"]) / "checkpoint.pt"
+    saved = torch.load(ckpt, weights_only=False)
+    # due at 100 and 200, taken at the episode ends 120 and 200 (40-step episodes)
+    assert saved["counters"]["agent_step"] == 200 and saved["extra"]["env_rng"] is not None
+    assert saved["extra"]["buffer"]["_storage"]["_storage"]["observation"].dtype == torch.float16
+
+    resumed = AgentTraining(config(tmp_path / "killed", **kw, resume=str(ckpt)), make_env=toy_factory()).run()
+    assert resumed["counters"] == full["counters"]
+    ref = [h for h in full["history"] if h["agent_step"] >= 200]
+    assert len(ref) == 101 and resumed["history"] == ref  # step 200's update and every one after
+    assert [e["return_mean"] for e in resumed["evals"]] == [e["return_mean"] for e in full["evals"]]
+    _assert_equal(_state(Path(full["checkpoint"])), _state(ckpt))
+
+
+def test_a_checkpoint_inside_an_episode_does_not_resume_identically_so_it_is_only_the_last(tmp_path):
+    """The control for the test above: without the env's generators (a checkpoint inside an episode) the
+    resumed run draws other episodes, and its updates part from the uninterrupted run's."""
+    kw = dict(steps=190, checkpoint_every=10_000, seed_drift=0.5)
+    full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
+    first = train_agent(config(tmp_path / "b", **{**kw, "steps": 150}), make_env=toy_factory())
+    assert torch.load(first["checkpoint"], weights_only=False)["extra"]["env_rng"] is None  # step 150: mid-episode
+    resumed = train_agent(config(tmp_path / "b", **kw, resume=first["checkpoint"]), make_env=toy_factory())
+    ref = [h for h in full["history"] if h["agent_step"] == 189]
+    got = [h for h in resumed["history"] if h["agent_step"] == 189]
+    assert ref and got and got != ref
+
+
 def test_a_buffer_handed_to_a_resumed_run_keeps_its_transitions_and_updates_at_once(tmp_path):
     """train_lecropfollow's carry_buffer: phase 2 resumes without a saved buffer but goes on filling phase 1's."""
     first = train_agent(config(tmp_path / "first", steps=130, save_buffer=False), make_env=toy_factory())
@@ -228,3 +311,60 @@ def test_steps_count_env_step_calls_whatever_the_action_repeat(tmp_path):
     summary = train_agent(cfg, make_env=toy_factory())
     assert summary["counters"]["agent_step"] == 120 and summary["counters"]["sim_step"] == 240
     assert [(e["step"], e["sim_step"]) for e in summary["evals"]] == [(60, 120)]
+
+
+class Cliff(Toy1D):
+    """A cart on a ledge: v' = clip(v + 0.2a, ±1), x' = x + 0.2v'; falling off (|x'| > 1) terminates; reward 1
+    a step alive; 100 steps. Starts x0 ~ U(-0.9, 0.9), v0 ~ U(-1, 1). Observation (x, v); Toy1D's specs and
+    seeding."""
+
+    def _flags(self, done, terminated):
+        return {"done": torch.tensor([done]), "terminated": torch.tensor([terminated]),
+                "truncated": torch.tensor([done and not terminated])}
+
+    def _reset(self, td):
+        self.x = torch.rand((), generator=self.rng) * 1.8 - 0.9
+        self.v = torch.rand((), generator=self.rng) * 2 - 1
+        self.t = 0
+        return TensorDict({"observation": torch.stack([self.x, self.v]), **self._flags(False, False)}, [])
+
+    def _step(self, td):
+        self.v = (self.v + 0.2 * td["action"].reshape(())).clamp(-1, 1)
+        self.x = self.x + 0.2 * self.v
+        self.t += 1
+        fell = bool(self.x.abs() > 1)
+        return TensorDict({"observation": torch.stack([self.x, self.v]), "reward": torch.ones(1),
+                           **self._flags(fell or self.t >= 100, fell)}, [])
+
+
+@pytest.mark.slow
+def test_the_value_learns_which_states_are_lost_corr_q_return_rises(tmp_path):
+    """A learning signal, not a constant: on held-out episodes of random actions (which fall off the ledge
+    at all kinds of times), corr(Q(h(o), a), discounted return that followed) of the agent after 300 steps is
+    high, where the untrained agent's is undefined (a constant Q) or low. Discount 0.8: the return is
+    mostly whether the cart falls within a few steps, not how many steps the episode had left."""
+    from torchrl.envs import SerialEnv
+
+    from lecrop_torchrl.training import episode_stats
+    from lecrop_torchrl.world_model import agent_from_checkpoint
+
+    torch.manual_seed(0)
+    cfg = config(tmp_path, steps=300)
+    cfg["agent"].update(episodic=True, discount=0.8)
+    make = lambda seed: TransformedEnv(Cliff(seed), InitTracker())  # noqa: E731
+    summary = train_agent(cfg, make_env=make)
+    held_out = SerialEnv(16, [lambda i=i: make(500 + i) for i in range(16)])
+    random_actions = lambda td: td.set("action", held_out.action_spec.rand())  # noqa: E731
+
+    def corr(agent):
+        held_out.set_seed(500)
+        torch.manual_seed(1)
+        stats = episode_stats(held_out, random_actions, max_steps=100, agent=agent, discount=0.8)
+        assert sum(stats["terminated"]) >= 8  # episodes that include failures
+        return stats["q_return_corr"]
+
+    untrained = corr(TdMpc2Agent(AgentConfig.from_dict(cfg["agent"]), 2, 1))
+    trained = corr(agent_from_checkpoint(summary["checkpoint"]))
+    before = 0.0 if untrained != untrained else untrained  # NaN: Q constant (the zero-initialised head)
+    print(f"corr(Q, return): untrained {untrained}, trained {trained}")
+    assert trained > 0.4 and trained > before + 0.3, (untrained, trained)  # measured: NaN, then 0.57

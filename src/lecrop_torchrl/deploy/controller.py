@@ -94,11 +94,15 @@ class Controller:
         seed: seed of the controller's own random stream (MPPI's samples); ``None``: torch's global RNG.
         threads: intra-op threads of torch (process-wide) and of onnxruntime's graphs; ``None``: as is.
         choice: the executed elite rule (``"mean"``: the paper's weighted mean of the elites).
+        plan_graph: with ``runtime="onnx"``, run the agent's side of a step (encoder, MPPI, predictions) as the one
+            graph ``plan_<mode>.onnx`` where the export has it for ``choice`` (the fast path); ``False``: the MPPI
+            loop in Python over one graph per network (``encoder``, ``step``, ``pi``, ``q<i>``).
     """
 
     def __init__(self, backbone: str | Path = BACKBONE_DIR, agent: str | Path = AGENT_CHECKPOINT, *,
                  mode: str = "full", runtime: str = "torch", onnx_dir: str | Path | None = None,
-                 seed: int | None = 0, threads: int | None = None, choice: str = DEFAULT_CHOICE) -> None:
+                 seed: int | None = 0, threads: int | None = None, choice: str = DEFAULT_CHOICE,
+                 plan_graph: bool = True) -> None:
         if mode not in PLANNER_MODES:
             raise ValueError(f"Controller: mode must be one of {PLANNER_MODES}, got {mode!r}")
         if runtime not in RUNTIMES:
@@ -106,6 +110,7 @@ class Controller:
         if threads is not None:
             torch.set_num_threads(int(threads))
         self.mode, self.runtime = mode, runtime
+        self._plan_graph = None
         # building a network draws its random initial weights: keep that off torch's global stream
         with torch.random.fork_rng(devices=[]):
             if runtime == "torch":
@@ -113,7 +118,7 @@ class Controller:
             else:
                 if onnx_dir is None:
                     raise ValueError("Controller: runtime='onnx' needs onnx_dir (a folder from recipes/export.py)")
-                self._init_onnx(Path(onnx_dir), choice, threads)
+                self._init_onnx(Path(onnx_dir), choice, threads, plan_graph)
         self.planner.eval()
         self.seed = seed
         self._rng: torch.Tensor | None = None
@@ -132,8 +137,8 @@ class Controller:
         # the planner's default networks: the fp32 weight snapshot, as the simulator's LeCropFollow policy
         self.planner = BatchedTdMpc2Planner(tdmpc2, mode=self.mode, expose_plan=True, choice=choice)
 
-    def _init_onnx(self, onnx_dir: Path, choice: str, threads: int | None) -> None:
-        from .onnx_runtime import OnnxBackbone, OnnxNetworks, read_manifest
+    def _init_onnx(self, onnx_dir: Path, choice: str, threads: int | None, plan_graph: bool) -> None:
+        from .onnx_runtime import OnnxBackbone, OnnxNetworks, OnnxPlan, read_manifest
 
         manifest = read_manifest(onnx_dir)
         backbone = OnnxBackbone(onnx_dir, manifest, threads)
@@ -149,6 +154,8 @@ class Controller:
         shell = TdMpc2Agent(cfg, sig["obs_dim"], sig["action_dim"]).eval()
         self.planner = BatchedTdMpc2Planner(shell, mode=self.mode, expose_plan=True, choice=choice, fused=False)
         self.planner.nets = OnnxNetworks(onnx_dir, manifest, threads)
+        if plan_graph and manifest.get("plans", {}).get(self.mode, {}).get("choice") == choice:
+            self._plan_graph = OnnxPlan(onnx_dir, manifest, self.mode, threads)
         self.sources = {"onnx_dir": str(onnx_dir), **{k: v["path"] for k, v in manifest["sources"].items()}}
 
     # ------------------------------------------------------------------ control
@@ -213,31 +220,41 @@ class Controller:
             heatmap = self._backbone(x)
         t2 = time.perf_counter()
         prev = torch.as_tensor(self.prev_action, dtype=torch.float32)[None]
-        td = TensorDict({"observation": heatmap_observation(heatmap.float(), prev)}, batch_size=[1])
+        observation = heatmap_observation(heatmap.float(), prev)
+        with self._random_stream():
+            out = self._plan(observation) if self._plan_graph is None else self._plan_graph(observation, self._prev_mean)
+        self._prev_mean = out["mean"]
+        action = out["action"][0].numpy().astype(float)
+        self._command = filter_command(self._command, action)
+        t3 = time.perf_counter()
+        self._last_stamp = stamp if stamp is not None else self._last_stamp
+        plan = {name: out[name][0].numpy().copy() for name in PLAN_KEYS}
+        plan["pred_reward"], plan["pred_value"] = float(out["pred_reward"][0]), float(out["pred_value"][0])
+        return ControlStep(stamp=stamp, v=float(self._command[0]), omega=float(self._command[1]), action=action,
+                           heatmap=heatmap[0].numpy().reshape(HEATMAP_SHAPE).copy(), plan=plan,
+                           timings={"preprocess": t1 - t0, "backbone": t2 - t1, "plan": t3 - t2})
+
+    def _plan(self, observation: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The planner's step on its network calls (torch, or one onnxruntime graph per network)."""
+        td = TensorDict({"observation": observation}, batch_size=[1])
         if self._prev_mean is not None:
             td.set(self.planner.prev_mean_key, self._prev_mean)
-        with self._random_stream(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
             td = self.planner(td)
             # the world model's reward and value of the executed action, as the simulator's policy logs them
             # (the value's two random Q members are one draw of the stream there too)
             z, executed = td.get(PLAN_KEYS["latent"]), td.get("action").float()
             pred_reward = self.planner.nets.step(z, executed)[1]
             pred_value = self.planner.nets.q_avg_two(z, executed)
-        self._prev_mean = td.get(self.planner.next_prev_mean_key).clone()
-        action = td.get("action")[0].numpy().astype(float)
-        self._command = filter_command(self._command, action)
-        t3 = time.perf_counter()
-        self._last_stamp = stamp if stamp is not None else self._last_stamp
-        plan = {name: td.get(key)[0].numpy().copy() for name, key in PLAN_KEYS.items()}
-        plan["pred_reward"], plan["pred_value"] = float(pred_reward[0]), float(pred_value[0])
-        return ControlStep(stamp=stamp, v=float(self._command[0]), omega=float(self._command[1]), action=action,
-                           heatmap=heatmap[0].numpy().reshape(HEATMAP_SHAPE).copy(), plan=plan,
-                           timings={"preprocess": t1 - t0, "backbone": t2 - t1, "plan": t3 - t2})
+        out = {name: td.get(key) for name, key in PLAN_KEYS.items()}
+        return {**out, "action": td.get("action"), "mean": td.get(self.planner.next_prev_mean_key).clone(),
+                "pred_reward": pred_reward, "pred_value": pred_value}
 
     def describe(self) -> dict[str, Any]:
         """What the controller runs: runtime, mode, sources, planner settings (for logs and manifests)."""
         p = self.planner
         return {"runtime": self.runtime, "mode": self.mode, "sources": self.sources, "seed": self.seed,
                 "input_size": list(self.input_size), "horizon": p.horizon, "num_samples": p.num_samples,
-                "num_elites": p.num_elites, "iterations": p.iterations, "choice": p.choice}
+                "num_elites": p.num_elites, "iterations": p.iterations, "choice": p.choice,
+                "plan_graph": self._plan_graph is not None}
 

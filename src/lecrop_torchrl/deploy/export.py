@@ -34,23 +34,31 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import math
 import warnings
 from pathlib import Path
 from typing import Any
 
 import torch
+import torch.nn.functional as F
 from torch import nn
+from torch.overrides import TorchFunctionMode
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from lecrop_torchrl.io import atomic_path, write_json_atomic
 from lecrop_torchrl.paths import AGENT_CHECKPOINT, BACKBONE_DIR
 from lecrop_torchrl.perception.analytic import HEATMAP_SHAPE
 from lecrop_torchrl.perception.backbone import IMAGENET_MEAN, IMAGENET_STD, RowFollowNet, load_backbone
+from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
+from lecrop_torchrl.planning.mppi import BatchedTdMpc2Planner
 from lecrop_torchrl.world_model.agent import TdMpc2Agent
+from lecrop_torchrl.world_model.config import PLANNER_MODES
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
 from lecrop_torchrl.world_model.layers import FastMish
 from lecrop_torchrl.world_model.math import SimNorm
 
-__all__ = ["DEFAULT_OPSET", "MANIFEST", "ExportError", "export_onnx", "plain_networks", "sha256"]
+__all__ = ["DEFAULT_OPSET", "MANIFEST", "PLAN_INPUTS", "PLAN_OUTPUTS", "ExportError", "export_onnx", "plain_networks",
+           "sha256"]
 
 DEFAULT_OPSET = 17  # LayerNormalization is an ONNX op from 17
 MANIFEST = "manifest.json"
@@ -71,10 +79,12 @@ def sha256(path: str | Path) -> str:
 
 # ------------------------------------------------------------------ plain-operator networks
 class PlainMish(nn.Module):
-    """Mish as :class:`~lecrop_torchrl.world_model.layers.FastMish` computes it, out of place (traceable)."""
+    """Mish in :class:`~lecrop_torchrl.world_model.layers.FastMish`'s closed form, out of place (traceable)."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        e = torch.exp(torch.clamp(x, max=20.0))
+        # no clamp needed: where eˣ overflows the denominator is inf and the result x, as with a clamp at 20 (2x / e⁴⁰
+        # is far below half an ulp of x there); one node less per activation
+        e = torch.exp(x)
         return x - 2.0 * x / (e * (e + 2.0) + 2.0)
 
 
@@ -213,13 +223,214 @@ def plain_networks(agent: TdMpc2Agent) -> dict[str, nn.Module]:
     return {k: v.eval() for k, v in nets.items()}
 
 
+# ------------------------------------------------------------------ the whole plan as one graph
+#: Inputs of ``plan_<mode>.onnx``: the observation, the warm start, and the plan's random draws.
+PLAN_INPUTS = ["observation", "prev_mean", "is_init", "normals", "permutations"]
+#: Outputs of ``plan_<mode>.onnx``: the planner's (``PLAN_KEYS`` and the fitted mean) and the executed action's
+#: predicted reward and value.
+PLAN_OUTPUTS = ["action", "mean", "elite_actions", "elite_returns", "elite_weights", "chosen_actions", "latent",
+                "pred_reward", "pred_value"]
+
+
+class _Draws(TorchFunctionMode):
+    """The random draws of a plan (``torch.randn`` and ``torch.randperm``), in the order they are made.
+
+    Recording (``normals is None``): the draws are made from torch's RNG and their kind and size listed in
+    ``entries``. Replaying: each draw is the next slice of ``normals`` (all normal draws, flattened and
+    concatenated) or the next row of ``permutations`` ``[n, num_q]``; under tracing they become graph inputs, so
+    the exported plan consumes the draws a caller makes with :func:`draw` from the same list, i.e. exactly what the
+    torch planner draws. Any other random call is an error: it would be frozen into the graph.
+    """
+
+    RANDOM = (torch.rand, torch.rand_like, torch.randn_like, torch.randint, torch.randint_like, torch.normal,
+              torch.bernoulli, torch.multinomial, torch.Tensor.normal_, torch.Tensor.uniform_,
+              torch.Tensor.exponential_, torch.Tensor.bernoulli_, torch.Tensor.random_)
+
+    def __init__(self, normals: torch.Tensor | None = None, permutations: torch.Tensor | None = None) -> None:
+        super().__init__()
+        self.normals, self.permutations = normals, permutations
+        self.entries: list[list[Any]] = []
+        self._n = self._p = 0
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        if func is torch.randn:
+            size = args[0] if len(args) == 1 and isinstance(args[0], tuple | list | torch.Size) else args
+            size = [int(s) for s in size]
+            self.entries.append(["randn", size])
+            if self.normals is None:
+                return func(*args, **kwargs)
+            n = math.prod(size)
+            out = self.normals[self._n : self._n + n].reshape(size)
+            self._n += n
+            return out
+        if func is torch.randperm:
+            self.entries.append(["randperm", int(args[0])])
+            if self.permutations is None:
+                return func(*args, **kwargs)
+            self._p += 1
+            return self.permutations[self._p - 1]
+        if func is torch.Tensor.__setitem__ and isinstance(args[2], torch.Tensor) and not args[2].numel():
+            return None  # an assignment of nothing (the warm start's shift at horizon 1): no ONNX index_put for it
+        if func in self.RANDOM:
+            raise ExportError(f"ONNX export of the plan: a random draw through {func} cannot be replayed")
+        return func(*args, **kwargs)
+
+
+def draw(entries: list[list[Any]]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ``normals`` and ``permutations`` inputs of a plan graph: its listed draws made from torch's RNG, in order
+    (the torch planner's calls, so both consume the same stream)."""
+    normals, perms = [], []
+    for kind, arg in entries:
+        if kind == "randn":
+            normals.append(torch.randn(arg).reshape(-1))
+        else:
+            perms.append(torch.randperm(arg))
+    return (torch.cat(normals) if normals else torch.zeros(0),
+            torch.stack(perms) if perms else torch.zeros(0, 1, dtype=torch.long))
+
+
+def _decode(logits: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
+    """TD-MPC2's two-hot decoding: ``symexp(softmax(logits) · support)`` [..., 1]."""
+    value = (torch.softmax(logits, dim=-1) * support).sum(-1, keepdim=True)
+    return torch.sign(value) * (torch.exp(torch.abs(value)) - 1.0)
+
+
+class _PlanNetworks(nn.Module):
+    """The planner's network calls (the interface of :class:`~lecrop_torchrl.planning.snapshot.SnapshotNetworks`)
+    on the plain-operator networks, traceable: π's noise and the Q members are drawn with ``torch.randn`` and
+    ``torch.randperm`` (recorded or replayed by :class:`_Draws`), the two Q members are gathered from the stacked
+    ensemble by index, and in the first imagined step (one latent shared by all samples of an env) the first
+    layers of d and r compute ``W_z z`` once per env (as the snapshot does)."""
+
+    def __init__(self, agent: TdMpc2Agent, nets: dict[str, nn.Module]) -> None:
+        super().__init__()
+        self.latent_dim, self.num_q = agent.cfg.latent_dim, agent.q_ensemble.num_q
+        self.encoder, self.dyn, self.rew_net = nets["encoder"], nets["dynamics"].net, nets["reward"].net
+        self.pi, self.term = nets["pi"], nets.get("termination")
+        self.register_buffer("support", nets["reward"].support.clone())
+        params, template = agent.q_ensemble._source("detached")
+        self.q_layers: list[tuple[str, str | None]] = []
+        for name, layer in template.named_children():
+            if isinstance(layer, nn.Dropout):
+                continue
+            if isinstance(layer, nn.Linear | nn.LayerNorm):
+                kind = "linear" if isinstance(layer, nn.Linear) else "norm"
+                self.register_buffer(f"q{name}_w", params[name, "weight"].detach().clone())
+                self.register_buffer(f"q{name}_b", params[name, "bias"].detach().clone())
+                self.q_layers.append((kind, name))
+            elif isinstance(layer, FastMish | nn.Mish):
+                self.q_layers.append(("mish", None))
+            else:
+                raise ExportError(f"ONNX export of the plan: unsupported Q layer {layer!r}")
+        self.mish = PlainMish()
+
+    def refresh(self) -> None:
+        """Nothing to refresh: the weights are the graph's."""
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.encoder(obs)
+
+    @staticmethod
+    def _flat(net, x: torch.Tensor) -> torch.Tensor:
+        """``net`` on the rows of ``x`` [..., F] as one matrix (every layer a 2-D Gemm, no reshape per layer)."""
+        return net(x.reshape(-1, x.shape[-1])).reshape(*x.shape[:-1], -1)
+
+    def _first(self, net: nn.Sequential, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """``net``'s output on ``[z, a]``; ``z`` [E, 1, L] shared by ``a`` [E, N, A]: ``W_z z`` once per env."""
+        if z.shape[:-1] == a.shape[:-1]:
+            return self._flat(net, torch.cat([z, a], dim=-1))
+        first, L, (E, N, A) = net[0], self.latent_dim, a.shape
+        hz = F.linear(z.reshape(E, L), first.weight[:, :L], first.bias)  # [E, D]
+        h = F.linear(a.reshape(E * N, A), first.weight[:, L:]).reshape(E, N, -1) + hz[:, None]
+        return net[1:](h.reshape(E * N, -1)).reshape(E, N, -1)
+
+    def step(self, z: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self._first(self.dyn, z, a), _decode(self._first(self.rew_net, z, a), self.support).squeeze(-1)
+
+    def ended(self, z: torch.Tensor) -> torch.Tensor:
+        if self.term is None:
+            return torch.zeros(z.shape[:-1])
+        return (self._flat(self.term, z).squeeze(-1) > 0).float()
+
+    def policy(self, z: torch.Tensor, sample: bool = True) -> torch.Tensor:
+        out = self.pi(z.reshape(-1, z.shape[-1]))
+        mean, std = (o.reshape(*z.shape[:-1], -1) for o in out)
+        if not sample:
+            return torch.tanh(mean)
+        return torch.tanh(mean + torch.randn(mean.shape) * std)
+
+    def _q(self, x: torch.Tensor, member: torch.Tensor) -> torch.Tensor:
+        h, m = x, member.reshape(1)
+        for kind, name in self.q_layers:
+            if kind == "mish":
+                h = self.mish(h)
+                continue
+            w = torch.index_select(getattr(self, f"q{name}_w"), 0, m).squeeze(0)
+            b = torch.index_select(getattr(self, f"q{name}_b"), 0, m).squeeze(0)
+            h = F.linear(h, w, b) if kind == "linear" else F.layer_norm(h, h.shape[-1:], w, b)
+        return _decode(h, self.support)
+
+    def q_avg_two(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        members = torch.randperm(self.num_q)[:2]
+        batch = torch.broadcast_shapes(z.shape[:-1], a.shape[:-1])
+        x = torch.cat([z.expand(*batch, z.shape[-1]), a.expand(*batch, a.shape[-1])], dim=-1).reshape(-1, z.shape[-1] + a.shape[-1])
+        return ((self._q(x, members[0]) + self._q(x, members[1])) / 2).reshape(batch)
+
+
+class _Plan(nn.Module):
+    """One control step's agent side, frame-independent: ``h(observation)``, the MPPI plan of
+    :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` (its own ``plan``, traced: the same loop), and the
+    predicted reward and value of the executed action, as :class:`~lecrop_torchrl.deploy.Controller` logs them."""
+
+    def __init__(self, agent: TdMpc2Agent, nets: _PlanNetworks, mode: str, choice: str) -> None:
+        super().__init__()
+        self.nets = nets
+        planner = BatchedTdMpc2Planner(agent, mode=mode, expose_plan=True, choice=choice, fused=False).eval()
+        planner.nets = nets
+        self._planner = (planner,)  # not a submodule: its networks are the agent's modules, not the graph's
+        self.normals: torch.Tensor | None = None
+        self.permutations: torch.Tensor | None = None
+
+    @property
+    def planner(self) -> BatchedTdMpc2Planner:
+        return self._planner[0]
+
+    def forward(self, observation, prev_mean, is_init, normals, permutations):
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC), _Draws(normals, permutations):
+            z = self.nets.encode(observation)
+            out = self.planner.plan(z, prev_mean, is_init)
+            executed = out["action"]
+            pred_reward = self.nets.step(z, executed)[1]
+            pred_value = self.nets.q_avg_two(z, executed)
+        return tuple([out[k] for k in PLAN_OUTPUTS[:6]] + [z, pred_reward, pred_value])
+
+
+def _plan_inputs(agent: TdMpc2Agent, mode: str, nets: _PlanNetworks) -> tuple[list[list[Any]], tuple]:
+    """The random draws of one plan in ``mode`` (recorded on an eager run) and example inputs of its graph."""
+    horizon = 1 if mode == "h1" else agent.cfg.horizon
+    obs = torch.rand(1, agent.obs_dim)
+    prev, is_init = torch.zeros(1, horizon, agent.action_dim), torch.ones(1, dtype=torch.bool)
+    with torch.random.fork_rng(devices=[]), torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        planner = BatchedTdMpc2Planner(agent, mode=mode, expose_plan=True, choice=DEFAULT_CHOICE, fused=False).eval()
+        planner.nets = nets
+        with _Draws() as recorder:
+            z = nets.encode(obs)
+            executed = planner.plan(z, prev, is_init)["action"]
+            nets.step(z, executed)
+            nets.q_avg_two(z, executed)
+        normals, permutations = draw(recorder.entries)
+    return recorder.entries, (obs, prev, is_init, normals, permutations)
+
+
 # ------------------------------------------------------------------ export
 def _export(module: nn.Module, args: tuple[torch.Tensor, ...], path: Path, inputs: list[str], outputs: list[str],
-            opset: int) -> dict[str, Any]:
-    """Trace ``module`` on ``args`` into ``path`` (atomically) with a dynamic batch dimension; its manifest entry."""
+            opset: int, *, dynamic: bool = True) -> dict[str, Any]:
+    """Trace ``module`` on ``args`` into ``path`` (atomically), with a dynamic batch dimension unless not ``dynamic``;
+    its manifest entry."""
     import onnx
 
-    axes = {name: {0: "batch"} for name in inputs + outputs}
+    axes = {name: {0: "batch"} for name in inputs + outputs} if dynamic else None
     with atomic_path(path, suffix=".onnx") as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript-based exporter announces its deprecation
         torch.onnx.export(module, args, str(tmp), input_names=inputs, output_names=outputs, opset_version=opset,
@@ -234,9 +445,13 @@ def _export(module: nn.Module, args: tuple[torch.Tensor, ...], path: Path, input
     return {
         "file": path.name,
         "sha256": sha256(path),
-        "inputs": {n: ["batch", *a.shape[1:]] for n, a in zip(inputs, args, strict=True)},
-        "outputs": {n: ["batch", *o.shape[1:]] for n, o in zip(outputs, outs, strict=True)},
+        "inputs": {n: _shape(a, dynamic) for n, a in zip(inputs, args, strict=True)},
+        "outputs": {n: _shape(o, dynamic) for n, o in zip(outputs, outs, strict=True)},
     }
+
+
+def _shape(x: torch.Tensor, dynamic: bool) -> list[Any]:
+    return ["batch", *x.shape[1:]] if dynamic else list(x.shape)
 
 
 def export_onnx(out_dir: str | Path, *, backbone: str | Path = BACKBONE_DIR, agent: str | Path = AGENT_CHECKPOINT,
@@ -262,7 +477,8 @@ def export_onnx(out_dir: str | Path, *, backbone: str | Path = BACKBONE_DIR, age
                                     opset)
         z, a = torch.softmax(torch.randn(2, L), -1), torch.rand(2, A) * 2 - 1
         obs = torch.rand(2, tdmpc2.obs_dim)
-        for name, net in plain_networks(tdmpc2).items():
+        nets = plain_networks(tdmpc2)
+        for name, net in nets.items():
             if name == "encoder":
                 args, ins, outs = (obs,), ["observation"], ["latent"]
             elif name == "dynamics":
@@ -276,6 +492,13 @@ def export_onnx(out_dir: str | Path, *, backbone: str | Path = BACKBONE_DIR, age
             else:  # reward, q<i>
                 args, ins, outs = (z, a), ["latent", "action"], ["reward" if name == "reward" else "value"]
             files[name] = _export(net, args, out / f"{name}.onnx", ins, outs, opset)
+        plan_nets = _PlanNetworks(tdmpc2, nets).eval()
+        plans = {}
+        for mode in PLANNER_MODES:
+            draws, args = _plan_inputs(tdmpc2, mode, plan_nets)
+            files[f"plan_{mode}"] = _export(_Plan(tdmpc2, plan_nets, mode, DEFAULT_CHOICE), args,
+                                            out / f"plan_{mode}.onnx", PLAN_INPUTS, PLAN_OUTPUTS, opset, dynamic=False)
+            plans[mode] = {"file": f"plan_{mode}", "choice": DEFAULT_CHOICE, "draws": draws}
     q = tdmpc2.q_ensemble
     manifest = {
         "format": FORMAT,
@@ -289,6 +512,7 @@ def export_onnx(out_dir: str | Path, *, backbone: str | Path = BACKBONE_DIR, age
                      "preprocess": "RGB uint8 / 255, area resize to input_size, (x - mean) / std, NCHW"},
         "agent": {"signature": tdmpc2.signature(), "num_q": q.num_q, "num_bins": q.num_bins, "vmin": q.vmin,
                   "vmax": q.vmax, "episodic": tdmpc2.termination is not None},
+        "plans": plans,
         "files": files,
         "provenance": provenance or {},
     }

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from .export import FORMAT, MANIFEST, sha256
+from .export import FORMAT, MANIFEST, PLAN_INPUTS, PLAN_OUTPUTS, draw, sha256
 
-__all__ = ["OnnxBackbone", "OnnxError", "OnnxNetworks", "read_manifest"]
+__all__ = ["OnnxBackbone", "OnnxError", "OnnxNetworks", "OnnxPlan", "read_manifest"]
 
 
 class OnnxError(RuntimeError):
@@ -95,7 +95,7 @@ class OnnxNetworks:
         if missing:
             raise OnnxError(f"ONNX export {folder}: the manifest lists no {missing}")
         self.graphs = {name: _graph(folder / entry["file"], threads)
-                         for name, entry in files.items() if name != "backbone"}
+                         for name, entry in files.items() if name != "backbone" and not name.startswith("plan_")}
         self.q = [self.graphs[f"q{i}"] for i in range(self.num_q)]
         self.episodic = bool(agent["episodic"])
         # ``step`` computes c(d(z, a)) with d and r; the planner asks ``ended`` of that latent next: kept here
@@ -150,3 +150,35 @@ class OnnxNetworks:
         feeds = {"latent": z.expand(*batch, z.shape[-1]), "action": a.expand(*batch, a.shape[-1])}
         values = [self._run(self.q[m], "value", feeds, batch) for m in members]
         return ((values[0] + values[1]) / 2).squeeze(-1)
+
+
+class OnnxPlan:
+    """``plan_<mode>.onnx``: the whole agent side of a control step in one onnxruntime call.
+
+    ``observation`` [1, obs_dim] and the previous fitted mean (``None`` after a reset) in; the planner's outputs
+    (:data:`~lecrop_torchrl.deploy.export.PLAN_OUTPUTS`) out, as torch tensors. The graph is the torch planner's
+    own MPPI loop traced with its random draws as inputs; they are made here from torch's RNG in the order the
+    export recorded (the torch planner's order), so both runtimes consume the same random stream.
+    """
+
+    def __init__(self, onnx_dir: str | Path, manifest: dict[str, Any], mode: str, threads: int | None = None) -> None:
+        plan = manifest.get("plans", {}).get(mode)
+        if plan is None or plan["file"] not in manifest["files"]:
+            raise OnnxError(f"ONNX export {onnx_dir}: no plan graph for mode {mode!r} (export again with recipes/export.py)")
+        entry = manifest["files"][plan["file"]]
+        self.graph = _graph(Path(onnx_dir) / entry["file"], threads)
+        self.choice, self.draws = plan["choice"], plan["draws"]
+        self.prev_shape = tuple(entry["inputs"]["prev_mean"])
+        self._fresh = np.zeros(self.prev_shape, np.float32)
+        self._init = {True: np.ones(1, bool), False: np.zeros(1, bool)}
+        # the exporter drops inputs a mode never reads (the prior's warm start and normals)
+        self._inputs = [name for name in PLAN_INPUTS if name in {i.name for i in self.graph.get_inputs()}]
+
+    def __call__(self, observation: torch.Tensor, prev_mean: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        normals, permutations = draw(self.draws)
+        values = dict(zip(PLAN_INPUTS, [
+            _np(observation), self._fresh if prev_mean is None else _np(prev_mean), self._init[prev_mean is None],
+            normals.numpy(), permutations.numpy()], strict=True))
+        feeds = {name: values[name] for name in self._inputs}
+        return {name: torch.from_numpy(o) for name, o in zip(PLAN_OUTPUTS, self.graph.run(PLAN_OUTPUTS, feeds),
+                                                              strict=True)}

@@ -361,13 +361,12 @@ class _PlanNetworks(nn.Module):
         return torch.tanh(mean + torch.randn(mean.shape) * std)
 
     def _q(self, x: torch.Tensor, member: torch.Tensor) -> torch.Tensor:
-        h, m = x, member.reshape(1)
+        h = x
         for kind, name in self.q_layers:
             if kind == "mish":
                 h = self.mish(h)
                 continue
-            w = torch.index_select(getattr(self, f"q{name}_w"), 0, m).squeeze(0)
-            b = torch.index_select(getattr(self, f"q{name}_b"), 0, m).squeeze(0)
+            w, b = getattr(self, f"q{name}_w")[member], getattr(self, f"q{name}_b")[member]  # one Gather each
             h = F.linear(h, w, b) if kind == "linear" else F.layer_norm(h, h.shape[-1:], w, b)
         return _decode(h, self.support)
 
@@ -378,6 +377,32 @@ class _PlanNetworks(nn.Module):
         return ((self._q(x, members[0]) + self._q(x, members[1])) / 2).reshape(batch)
 
 
+class _GraphPlanner(BatchedTdMpc2Planner):
+    """The planner as traced into a plan graph: in the MPPI iterations the π-trajectories (the first
+    ``num_pi_trajs`` samples, the same actions in every iteration) are imagined once per plan instead of once per
+    iteration; their terminal value is drawn anew each iteration as before (π's noise, the Q members), so the
+    random stream and the function are the torch planner's, up to float rounding."""
+
+    def plan(self, z, prev_mean, is_init):
+        self._pi_rollout = None
+        try:
+            return super().plan(z, prev_mean, is_init)
+        finally:
+            self._pi_rollout = None
+
+    def _imagined_return(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        P = self.num_pi_trajs
+        if self.mode == "prior" or not P or actions.dim() != 4 or actions.shape[1] != self.num_samples:
+            return super()._imagined_return(z, actions)
+        if self._pi_rollout is None:  # the first iteration: all samples; plan() puts the π-trajectories first
+            rollout = self._rollout(z, actions)
+            self._pi_rollout = [x[:, :P] for x in rollout[:3]]
+            return self._terminal_return(*rollout)
+        sampled = self._rollout(z, actions[:, P:])
+        return self._terminal_return(*(torch.cat([a, b], dim=1) for a, b in zip(self._pi_rollout, sampled[:3],
+                                                                                 strict=True)), sampled[3])
+
+
 class _Plan(nn.Module):
     """One control step's agent side, frame-independent: ``h(observation)``, the MPPI plan of
     :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner` (its own ``plan``, traced: the same loop), and the
@@ -386,7 +411,7 @@ class _Plan(nn.Module):
     def __init__(self, agent: TdMpc2Agent, nets: _PlanNetworks, mode: str, choice: str) -> None:
         super().__init__()
         self.nets = nets
-        planner = BatchedTdMpc2Planner(agent, mode=mode, expose_plan=True, choice=choice, fused=False).eval()
+        planner = _GraphPlanner(agent, mode=mode, expose_plan=True, choice=choice, fused=False).eval()
         planner.nets = nets
         self._planner = (planner,)  # not a submodule: its networks are the agent's modules, not the graph's
         self.normals: torch.Tensor | None = None
@@ -412,7 +437,7 @@ def _plan_inputs(agent: TdMpc2Agent, mode: str, nets: _PlanNetworks) -> tuple[li
     obs = torch.rand(1, agent.obs_dim)
     prev, is_init = torch.zeros(1, horizon, agent.action_dim), torch.ones(1, dtype=torch.bool)
     with torch.random.fork_rng(devices=[]), torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        planner = BatchedTdMpc2Planner(agent, mode=mode, expose_plan=True, choice=DEFAULT_CHOICE, fused=False).eval()
+        planner = _GraphPlanner(agent, mode=mode, expose_plan=True, choice=DEFAULT_CHOICE, fused=False).eval()
         planner.nets = nets
         with _Draws() as recorder:
             z = nets.encode(obs)

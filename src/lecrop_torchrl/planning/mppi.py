@@ -156,6 +156,11 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
         "ended" (probability > 0.5): that step's reward counts, later ones and the terminal
         value do not (TD-MPC2's episodic planning).
         """
+        return self._terminal_return(*self._rollout(z, actions))
+
+    def _rollout(self, z: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, float]:
+        """The H imagined steps of :meth:`_imagined_return`: the last latent, the discounted reward sum, the alive
+        flag and the discount after H steps."""
         value = torch.zeros(actions.shape[:-2], dtype=torch.float32, device=z.device)
         alive = torch.ones_like(value)
         discount = 1.0
@@ -164,6 +169,10 @@ class BatchedTdMpc2Planner(TdMpc2Planner):
             value = value + discount * alive * reward
             discount *= self.discount
             alive = alive * (1.0 - self.nets.ended(z))
+        return z, value, alive, discount
+
+    def _terminal_return(self, z: torch.Tensor, value: torch.Tensor, alive: torch.Tensor, discount: float) -> torch.Tensor:
+        """:meth:`_rollout`'s reward sum plus the discounted terminal value ``Q(z_H, π(z_H))`` where still alive."""
         terminal = self.nets.q_avg_two(z, self.nets.policy(z))
         return value + discount * alive * terminal
 

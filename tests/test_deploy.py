@@ -215,6 +215,27 @@ def test_onnx_runtime_matches_torch_in_the_ablation_modes(sim_run, onnx_dir, mod
     assert max(d) < 1e-3
 
 
+def test_onnx_plan_graph_is_the_per_network_loop_on_the_same_random_stream(sim_run, torch_steps, onnx_dir):
+    """The one-graph plan (the default) and the MPPI loop over one graph per network issue the torch runtime's
+    actions and leave the controller's random stream where the torch runtime leaves it."""
+    frames = sim_run["frames"][:8]
+    graph = Controller(runtime="onnx", onnx_dir=onnx_dir, seed=7)
+    loop = Controller(runtime="onnx", onnx_dir=onnx_dir, seed=7, plan_graph=False)
+    reference = Controller(seed=7)
+    assert graph.describe()["plan_graph"] and not loop.describe()["plan_graph"]
+    for frame, want in zip(frames, torch_steps, strict=False):
+        a, b = graph.step(frame), loop.step(frame)
+        reference.step(frame)
+        assert np.abs(a.action - want.action).max() < 1e-5 and np.abs(b.action - want.action).max() < 1e-5
+        assert abs(a.plan["pred_value"] - want.plan["pred_value"]) < 1e-4
+        assert abs(a.plan["pred_reward"] - want.plan["pred_reward"]) < 1e-4
+        assert np.allclose(a.plan["latent"], want.plan["latent"], atol=1e-5)
+        assert np.allclose(np.sort(a.plan["elite_returns"]), np.sort(want.plan["elite_returns"]), atol=1e-3)
+    assert torch.equal(graph._rng, reference._rng) and torch.equal(loop._rng, reference._rng)
+    gumbel = Controller(runtime="onnx", onnx_dir=onnx_dir, seed=7, choice="gumbel")  # no plan graph for this rule
+    assert not gumbel.describe()["plan_graph"] and np.isfinite(gumbel.step(frames[0]).action).all()
+
+
 def test_onnx_networks_match_the_planners_networks(onnx_dir):
     from lecrop_torchrl.planning.snapshot import SnapshotNetworks
     from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
@@ -266,6 +287,10 @@ def test_export_manifest_records_sources_shapes_and_detects_tampering(onnx_dir, 
     assert manifest["opset"] == 17 and "commit" in manifest["provenance"]
     files = manifest["files"]
     assert {"backbone", "encoder", "dynamics", "reward", "pi", "termination", "step", "q0", "q4"} <= set(files)
+    assert {"plan_full", "plan_h1", "plan_prior"} <= set(files)
+    draws = manifest["plans"]["full"]["draws"]  # π's rollout (H draws), then per iteration: samples, π, Q members
+    assert draws[3] == ["randn", [1, 240, 3, 2]] and draws[-1] == ["randperm", 5] and len(draws) == 3 + 3 * 3 + 1
+    assert files["plan_full"]["inputs"]["normals"] == [3 * 16 * 2 + 3 * (240 * 3 * 2 + 256 * 2)]
     assert files["backbone"]["outputs"]["heatmap"] == ["batch", 3, 56, 80]
     assert files["encoder"]["inputs"]["observation"] == ["batch", 13442]
     import onnx

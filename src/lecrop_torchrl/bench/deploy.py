@@ -1,7 +1,9 @@
 """Bench section ``deploy``: frame in -> command out of :class:`lecrop_torchrl.deploy.Controller` at batch 1.
 
 Times ``Controller.step`` split into pre-processing, backbone and plan (MPPI, the filter included), for the
-torch and the onnxruntime networks, on 1 and 2 threads, for two agent configurations side by side:
+torch and the onnxruntime networks, on 1 and 2 threads, for two agent configurations side by side. Runtime
+``onnx`` plans in one graph (``plan_<mode>.onnx``); ``onnx_loop`` (not run unless listed in ``deploy_runtimes``) is
+the MPPI loop in Python over one graph per network, for comparison. The configurations:
 
 * ``shipped``: the shipped checkpoints (``checkpoints/lecropfollow/``, ``checkpoints/rowfollownet/``);
 * ``paper``: the paper's Table I agent (``recipes/config/agent/paper.yaml``, random weights: the cost of a plan
@@ -73,10 +75,11 @@ def measure(options: dict[str, Any]) -> dict[str, Any]:
         if "paper" in configs:
             agents["paper"] = _paper_checkpoint(tmp)
         onnx_dirs = {c: export_onnx(tmp / f"onnx_{c}", backbone=BACKBONE_DIR, agent=agents[c]).parent
-                     for c in configs} if "onnx" in runtimes else {}
+                     for c in configs} if {"onnx", "onnx_loop"} & set(runtimes) else {}
         cells = [(c, r, t) for c in configs for r in runtimes for t in threads]
-        controllers = {cell: Controller(BACKBONE_DIR, agents[cell[0]], runtime=cell[1], onnx_dir=onnx_dirs.get(cell[0]),
-                                        seed=0, threads=cell[2]) for cell in cells}
+        controllers = {cell: Controller(BACKBONE_DIR, agents[cell[0]], runtime=cell[1].removesuffix("_loop"),
+                                        onnx_dir=onnx_dirs.get(cell[0]), seed=0, threads=cell[2],
+                                        plan_graph=cell[1] != "onnx_loop") for cell in cells}
         samples: dict[tuple, list[list[float]]] = {cell: [] for cell in cells}
         for i, frame in enumerate(frames):  # rounds: one frame per cell in turn
             for cell in cells:
@@ -113,8 +116,8 @@ def table(results: dict[str, Any]) -> str:
     load = results.get("load_average", ["?", "?"])
     lines = [f"deploy: Controller.step at batch 1, median of {results['frames']} frames, CPU {results['cpu']} "
              f"({results.get('cpus', '?')} cores; 1-min load average {load[0]} before, {load[1]} after)",
-             f"{'config':<8} {'runtime':<7} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6}"]
+             f"{'config':<8} {'runtime':<9} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6}"]
     for r in results["rows"]:
-        lines.append(f"{r['config']:<8} {r['runtime']:<7} {r['threads']:>3} {r['preprocess']:>8.1f} "
+        lines.append(f"{r['config']:<8} {r['runtime']:<9} {r['threads']:>3} {r['preprocess']:>8.1f} "
                      f"{r['backbone']:>9.1f} {r['plan']:>8.1f} {r['total_ms']:>8.1f} {r['hz']:>6.1f}")
     return "\n".join(lines)

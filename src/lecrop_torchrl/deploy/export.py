@@ -464,13 +464,15 @@ def _export(module: nn.Module, args: tuple[torch.Tensor, ...], path: Path, input
             onnx.checker.check_model(str(tmp))
         except Exception as err:  # noqa: BLE001 - any checker failure means the graph is unusable
             raise ExportError(f"ONNX export of {path.name} failed its check: {err}") from None
+        kept = {i.name for i in onnx.load(str(tmp), load_external_data=False).graph.input}
     with torch.no_grad():
         outs = module(*args)
     outs = outs if isinstance(outs, tuple) else (outs,)
     return {
         "file": path.name,
         "sha256": sha256(path),
-        "inputs": {n: _shape(a, dynamic) for n, a in zip(inputs, args, strict=True)},
+        # the exporter drops an input the graph never reads (e.g. the warm start of the prior-only plan)
+        "inputs": {n: _shape(a, dynamic) for n, a in zip(inputs, args, strict=True) if n in kept},
         "outputs": {n: _shape(o, dynamic) for n, o in zip(outputs, outs, strict=True)},
     }
 

@@ -168,11 +168,10 @@ class OnnxPlan:
         entry = manifest["files"][plan["file"]]
         self.graph = _graph(Path(onnx_dir) / entry["file"], threads)
         self.choice, self.draws = plan["choice"], plan["draws"]
-        self.prev_shape = tuple(entry["inputs"]["prev_mean"])
-        self._fresh = np.zeros(self.prev_shape, np.float32)
+        self._fresh = np.zeros(entry["outputs"]["mean"], np.float32)
         self._init = {True: np.ones(1, bool), False: np.zeros(1, bool)}
         # the exporter drops inputs a mode never reads (the prior's warm start and normals)
-        self._inputs = [name for name in PLAN_INPUTS if name in {i.name for i in self.graph.get_inputs()}]
+        self._inputs = [name for name in PLAN_INPUTS if name in entry["inputs"]]
 
     def __call__(self, observation: torch.Tensor, prev_mean: torch.Tensor | None) -> dict[str, torch.Tensor]:
         normals, permutations = draw(self.draws)

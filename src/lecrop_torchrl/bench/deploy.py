@@ -11,7 +11,9 @@ the MPPI loop in Python over one graph per network, for comparison. The configur
 
 Frames are synthetic 224 x 320 images (the compute per frame does not depend on the content). Each cell is
 the median over ``deploy_frames`` frames after ``deploy_warmup`` frames; cells run in an interleaved order
-(rounds over all cells) so that drift on a shared machine spreads over all of them.
+(rounds over all cells) so that drift on a shared machine spreads over all of them. Each cell also records the
+process's CPU time a frame (``cpu_ms``): on one thread the frame's cost without the turns other processes take on
+the core, the better estimate of an idle machine's latency when the machine is shared.
 
     python recipes/bench.py section=deploy out=bench_deploy.json
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -84,19 +87,25 @@ def measure(options: dict[str, Any]) -> dict[str, Any]:
         for i, frame in enumerate(frames):  # rounds: one frame per cell in turn
             for cell in cells:
                 torch.set_num_threads(cell[2])
+                cpu = time.process_time()
                 step = controllers[cell].step(frame)
+                cpu = time.process_time() - cpu
                 if i >= warmup:
-                    samples[cell].append([step.timings[k] for k in STAGES])
+                    samples[cell].append([step.timings[k] for k in STAGES] + [cpu])
         params = {c: sum(p.numel() for p in controllers[next(x for x in cells if x[0] == c)].planner.parameters())
                   for c in configs}
     torch.set_num_threads(before)
     rows = []
     for (config, runtime, t), values in samples.items():
-        ms = np.median(np.array(values) * 1e3, axis=0)
-        total = float(np.median(np.array(values).sum(1) * 1e3))
+        values = np.array(values) * 1e3
+        ms = np.median(values[:, :-1], axis=0)
+        total = float(np.median(values[:, :-1].sum(1)))
+        # the process's CPU time a frame: on one thread, what the frame costs without other processes taking turns
+        # on the core (the wall time then includes their turns)
         rows.append({"config": config, "runtime": runtime, "threads": t,
                      **{k: round(float(v), 2) for k, v in zip(STAGES, ms, strict=True)},
-                     "total_ms": round(total, 2), "hz": round(1e3 / total, 1)})
+                     "total_ms": round(total, 2), "hz": round(1e3 / total, 1),
+                     "cpu_ms": round(float(np.median(values[:, -1])), 2)})
     # the 1-minute load average around the run: on a shared machine other processes' load shows here
     load = [round(load_before, 2), round(os.getloadavg()[0], 2)]
     return {"frames": n, "warmup": warmup, "cpu": _cpu_model(), "cpus": os.cpu_count(), "load_average": load,
@@ -116,8 +125,10 @@ def table(results: dict[str, Any]) -> str:
     load = results.get("load_average", ["?", "?"])
     lines = [f"deploy: Controller.step at batch 1, median of {results['frames']} frames, CPU {results['cpu']} "
              f"({results.get('cpus', '?')} cores; 1-min load average {load[0]} before, {load[1]} after)",
-             f"{'config':<8} {'runtime':<9} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6}"]
+             f"{'config':<8} {'runtime':<9} {'thr':>3} {'preproc':>8} {'backbone':>9} {'plan':>8} {'total':>8} {'Hz':>6} "
+             f"{'cpu ms':>7}"]
     for r in results["rows"]:
         lines.append(f"{r['config']:<8} {r['runtime']:<9} {r['threads']:>3} {r['preprocess']:>8.1f} "
-                     f"{r['backbone']:>9.1f} {r['plan']:>8.1f} {r['total_ms']:>8.1f} {r['hz']:>6.1f}")
+                     f"{r['backbone']:>9.1f} {r['plan']:>8.1f} {r['total_ms']:>8.1f} {r['hz']:>6.1f} "
+                     f"{r.get('cpu_ms', float('nan')):>7.1f}")
     return "\n".join(lines)

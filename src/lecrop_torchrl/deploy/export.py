@@ -52,8 +52,8 @@ from lecrop_torchrl.perception.backbone import IMAGENET_MEAN, IMAGENET_STD, RowF
 from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
 from lecrop_torchrl.planning.mppi import BatchedTdMpc2Planner
 from lecrop_torchrl.world_model.agent import TdMpc2Agent
-from lecrop_torchrl.world_model.config import PLANNER_MODES
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
+from lecrop_torchrl.world_model.config import PLANNER_MODES
 from lecrop_torchrl.world_model.layers import FastMish
 from lecrop_torchrl.world_model.math import SimNorm
 

@@ -25,6 +25,15 @@ random members per call, so a stacked graph would compute 2.5× the work). What 
 the randomness (π's Gaussian noise, the choice of Q members, MPPI's samples) and the squashing ``tanh``, so
 that the controller's MPPI loop draws exactly what the torch planner draws.
 
+Besides, one graph per planner mode holds the whole agent side of a control step at batch 1:
+``plan_<mode>.onnx`` (``observation``, ``prev_mean``, ``is_init`` and the plan's random draws ``normals`` and
+``permutations`` in; :data:`PLAN_OUTPUTS` out) is :class:`~lecrop_torchrl.planning.BatchedTdMpc2Planner`'s own
+``plan`` traced over traceable networks, with every ``torch.randn`` / ``torch.randperm`` of the plan read from
+those inputs (:class:`_Draws`); the manifest lists the draws in order (``plans.<mode>.draws``) and
+:func:`draw` makes them from torch's RNG, as the torch planner would. It saves the per-call overhead of the
+loop (a few dozen graph calls and the Python MPPI loop a frame) and imagines the π-trajectories once per plan
+(:class:`_GraphPlanner`). It executes the paper's weighted mean of the elites (``choice="mean"``).
+
 The manifest (``manifest.json``) lists the source checkpoints with their sha256, the opset, every file's
 input / output names and shapes, the backbone's pre-processing, the agent's signature (config, sizes) and
 the provenance of the export.
@@ -57,8 +66,8 @@ from lecrop_torchrl.world_model.config import PLANNER_MODES
 from lecrop_torchrl.world_model.layers import FastMish
 from lecrop_torchrl.world_model.math import SimNorm
 
-__all__ = ["DEFAULT_OPSET", "MANIFEST", "PLAN_INPUTS", "PLAN_OUTPUTS", "ExportError", "export_onnx", "plain_networks",
-           "sha256"]
+__all__ = ["DEFAULT_OPSET", "MANIFEST", "PLAN_INPUTS", "PLAN_OUTPUTS", "ExportError", "draw", "export_onnx",
+           "plain_networks", "sha256"]
 
 DEFAULT_OPSET = 17  # LayerNormalization is an ONNX op from 17
 MANIFEST = "manifest.json"
@@ -136,6 +145,12 @@ def _sequential(net: nn.Module, what: str) -> nn.Sequential:
     return _plain(list(net.named_children()))
 
 
+def _decode(logits: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
+    """TD-MPC2's two-hot decoding: ``symexp(softmax(logits) · support)`` [..., 1]."""
+    value = (torch.softmax(logits, dim=-1) * support).sum(-1, keepdim=True)
+    return torch.sign(value) * (torch.exp(torch.abs(value)) - 1.0)
+
+
 class _Decoded(nn.Module):
     """``(latent, action) -> symexp(softmax(logits) · support)``: TD-MPC2's two-hot decoding in the graph."""
 
@@ -145,9 +160,7 @@ class _Decoded(nn.Module):
         self.register_buffer("support", torch.linspace(vmin, vmax, num_bins))
 
     def forward(self, latent: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        logits = self.net(torch.cat([latent, action], dim=-1))
-        value = (torch.softmax(logits, dim=-1) * self.support).sum(-1, keepdim=True)
-        return torch.sign(value) * (torch.exp(torch.abs(value)) - 1.0)
+        return _decode(self.net(torch.cat([latent, action], dim=-1)), self.support)
 
 
 class _Dynamics(nn.Module):
@@ -288,12 +301,6 @@ def draw(entries: list[list[Any]]) -> tuple[torch.Tensor, torch.Tensor]:
             perms.append(torch.randperm(arg))
     return (torch.cat(normals) if normals else torch.zeros(0),
             torch.stack(perms) if perms else torch.zeros(0, 1, dtype=torch.long))
-
-
-def _decode(logits: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
-    """TD-MPC2's two-hot decoding: ``symexp(softmax(logits) · support)`` [..., 1]."""
-    value = (torch.softmax(logits, dim=-1) * support).sum(-1, keepdim=True)
-    return torch.sign(value) * (torch.exp(torch.abs(value)) - 1.0)
 
 
 class _PlanNetworks(nn.Module):

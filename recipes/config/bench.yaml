@@ -24,6 +24,7 @@ train_seed_steps: 40                 # seed steps before the timed ones (one pre
 train_steps: 60                      # timed env steps, one update each
 train_buffer: 4000                   # replay capacity (transitions) of the timed run
 train_env_steps: 40                  # env steps of the sim / render / heatmap split
+train_overrides: []                  # extra overrides of the training config, e.g. '[bf16=true]'
 
 defaults:
   - _self_

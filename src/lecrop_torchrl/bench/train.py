@@ -73,6 +73,7 @@ def _loop(perception: str, options: dict[str, Any], out: str) -> dict[str, Any]:
         # episodes of train_seed_steps steps: the seeding ends with a finished episode in the buffer, so every
         # timed step makes its update (updates wait for a first finished episode)
         f"+env.overrides.max_steps={warm}",
+        *[str(o) for o in options.get("train_overrides") or []],
     ])
     tr = AgentTraining(cfg)
     spent = {"act": 0.0, "update": 0.0, "eval": 0.0}

@@ -50,6 +50,7 @@ REALISM = {
     ("light", {"exposure_target": 1.0}, "light.exposure_target"),
     ("light", {"sun_elevation_deg": 0.0}, "light.sun_elevation_deg"),
     ("light", {"fog": 0.3}, "light.fog"),
+    ("light", {"gap_sun_per_m2": 50.0}, "light.gap_sun_per_m2"),
 ])
 def test_bad_realism_values_name_the_file_and_field(field, value, message):
     with pytest.raises(ScenarioError, match=rf"field_flowering\.yaml: field '{message}'"):
@@ -60,14 +61,17 @@ def test_bad_realism_values_name_the_file_and_field(field, value, message):
 @given(closure=st.floats(0.0, 1.5), drift=st.floats(0.0, 0.3), wavelength=st.floats(5.0, 100.0),
        lean=st.floats(0.0, 25.0), lodged=st.floats(0.0, 0.3), double=st.floats(0.0, 0.5),
        cluster=st.floats(1.0, 20.0), weeds=st.floats(0.0, 5.0), furrow=st.floats(0.0, 0.1),
-       flecks=st.floats(0.0, 5.0), target=st.floats(0.0, 0.9), stage=st.sampled_from(["flowering", "harvested"]))
+       flecks=st.floats(0.0, 5.0), target=st.floats(0.0, 0.9), stage=st.sampled_from(["flowering", "harvested"]),
+       gap_sun=st.floats(0.0, 40.0))
 def test_valid_random_realism_builds_and_steps(closure, drift, wavelength, lean, lodged, double, cluster, weeds,
-                                               furrow, flecks, target, stage):
+                                               furrow, flecks, target, stage, gap_sun):
     env = make_env(FIELD, perception="none", pixels=True, lidar=True, seed=1, row_length=8.0, stage=stage,
+                   gaps=[{"row": "left", "start": 1.0, "end": 6.0}],
                    canopy={"closure": closure}, ground_cover={"weeds_per_m2": weeds, "residue_per_m2": weeds / 2},
                    planting={"drift_amplitude": drift, "drift_wavelength": wavelength, "lean_deg": lean,
                              "lodged_prob": lodged, "double_prob": double, "missing_cluster": cluster},
-                   terrain={"furrow_depth": furrow}, light={"flecks_per_m2": flecks, "exposure_target": target})
+                   terrain={"furrow_depth": furrow},
+                   light={"flecks_per_m2": flecks, "exposure_target": target, "gap_sun_per_m2": gap_sun})
     td = env.rollout(3, break_when_any_done=False)
     assert td["pixels"].shape == (3, 224, 320, 3) and torch.isfinite(td["next", "info", "offset"]).all()
     assert torch.isfinite(td["lidar"]).all()
@@ -155,6 +159,35 @@ def test_lidar_sees_leaves_and_weeds_not_sun_flecks():
     assert hit & set(s.canopy_ids.tolist()), "no ray hit a canopy leaf"
     assert hit & set(s.clutter_ids.tolist()), "no ray hit a weed"
     assert not hit & set(s.fleck_ids.tolist()), "a ray hit a sun fleck (light, not matter)"
+
+
+def test_gap_sunlight_falls_in_the_canopy_opening_and_brightens_the_view_of_the_gap():
+    """Sunlit patches lie over the gap's length within half a row spacing of the missing row (following the rows'
+    drift), as many as the density asks (Poisson, 4 sigma); the plants are drawn as without them; the camera in the
+    gap sees a brighter ground on the gap's side."""
+    gap_row = TASKS / "gap_row.yaml"
+    planting = {"drift_amplitude": 0.1, "drift_wavelength": 20.0}
+    plain = load_scenario(gap_row, planting=planting)
+    sunny = load_scenario(gap_row, planting=planting, light={"gap_sun_per_m2": 20.0})
+    rows = range(6)
+    a, b = generate_field(plain, np.random.default_rng(0), rows), generate_field(sunny, np.random.default_rng(0), rows)
+    assert a.flecks is None and np.array_equal(a.x, b.x) and np.array_equal(a.y, b.y)
+    (row, x0, x1), = b.gaps
+    f = b.flecks
+    mean = 20.0 * (x1 - x0) * sunny.row_spacing
+    assert abs(len(f.x) - mean) < 4 * np.sqrt(mean)
+    assert (f.x >= x0).all() and (f.x <= x1).all() and np.all(np.diff(f.x) >= 0)
+    across = f.y - row * sunny.row_spacing - b.drift.offset(f.x)
+    assert np.abs(across).max() <= 0.5 * sunny.row_spacing + 1e-9
+
+    def frame(**light):
+        env = make_env(gap_row, perception="none", pixels=True, seed=0, max_steps=None, **({"light": light} if light else {}))
+        return env.reset(spawn_x=9.0)["pixels"].numpy().astype(float)
+
+    dark, lit = frame(), frame(gap_sun_per_m2=20.0)
+    h, w = dark.shape[:2]
+    side = lit[h // 2:, : w // 2].mean() - dark[h // 2:, : w // 2].mean()  # the lower left: the gap's ground
+    assert side > 5.0, f"gap sunlight brightened the gap's ground by {side:.1f} grey levels only"
 
 
 def test_same_seed_same_frames_other_seed_other_field():

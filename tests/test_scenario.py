@@ -172,7 +172,7 @@ def test_clean_worlds_are_driven_with_the_clean_backbone():
     run cache's weight list both follow the world's choice, and an explicit backbone still wins."""
     import torch
 
-    from lecrop_torchrl.evaluation.experiments import jobs_for, job_weights
+    from lecrop_torchrl.evaluation.experiments import job_weights, jobs_for
     from lecrop_torchrl.paths import BACKBONE_DIR, ROOT
     from lecrop_torchrl.perception.backbone import BackboneHeatmap, load_backbone
 

@@ -72,13 +72,14 @@ def slot_counts(scenario: Scenario, window: float, n_rows: int) -> Slots:
     canopy_each = int(s.canopy["leaves_per_plant"]) if s.canopy["closure"] > 0 and s.stage != "cylinders" else 0
     area = window * s.row_spacing * max(n_rows - 1, 0)  # the lanes inside the window
 
-    def pool(per_m2: float) -> int:
-        mean = per_m2 * area
+    def pool(per_m2: float, extra: float = 0.0) -> int:
+        mean = per_m2 * area + extra
         return int(math.ceil(mean + 4.0 * math.sqrt(mean) + 4.0)) if mean > 0 else 0  # Poisson counts, 4 sigma
 
     g = s.ground_cover
+    gap_sun = s.light["gap_sun_per_m2"] * window * s.row_spacing * 2.0  # up to two openings in the window
     return Slots(plants, plants * LEAVES_PER_PLANT[s.stage], plants * canopy_each,
-                 pool(g["weeds_per_m2"] + g["residue_per_m2"]), pool(s.light["flecks_per_m2"] * 1.5))
+                 pool(g["weeds_per_m2"] + g["residue_per_m2"]), pool(s.light["flecks_per_m2"] * 1.5, gap_sun))
 
 
 def build_mjcf(scenario: Scenario, heights: np.ndarray, slots: Slots, robot: RobotSpec = ROBOT,

@@ -193,6 +193,8 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
     clutter = _ground_clutter(s, rng, rows, drift) if (s.ground_cover["weeds_per_m2"] > 0
                                                          or s.ground_cover["residue_per_m2"] > 0) else None
     flecks = _sun_flecks(s, rng, rows) if s.light["flecks_per_m2"] > 0 else None
+    if s.light["gap_sun_per_m2"] > 0 and gaps:
+        flecks = _merge_clutter(flecks, _gap_sunlight(s, rng, gaps, drift))
 
     row_x = {int(r): x[row_idx == r] for r in rows}
     heights = terrain_heights(s)
@@ -298,6 +300,33 @@ def _sun_flecks(s: Scenario, rng: np.random.Generator, rows: range) -> Clutter:
     order = np.argsort(x, kind="stable")
     return Clutter(x[order], y[order], np.full(n, 0.003), rng.uniform(-np.pi, np.pi, n)[order], size[order],
                    rgba[order])
+
+
+def _gap_sunlight(s: Scenario, rng: np.random.Generator, gaps: list[tuple[int, float, float]],
+                  drift: RowDrift) -> Clutter:
+    """Sunlit ground where a gap opens the canopy: patches over each gap's length, one row spacing wide about the
+    missing row (where its plants' leaves would have shaded the ground), following the rows' drift."""
+    xs, ys = [], []
+    for row, x0, x1 in gaps:
+        count = rng.poisson(s.light["gap_sun_per_m2"] * (x1 - x0) * s.row_spacing)
+        x = rng.uniform(x0, x1, count)
+        xs.append(x)
+        ys.append((row + rng.uniform(-0.5, 0.5, count)) * s.row_spacing + drift.offset(x))
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    n = len(x)
+    r = rng.uniform(0.08, 0.25, n)  # larger than the canopy's flecks: the opening lets the sun through in patches
+    size = np.stack([r, r * rng.uniform(0.5, 1.0, n), np.full(n, 0.001)], 1)
+    rgba = np.ones((n, 4))
+    rgba[:, :3] = np.clip(np.array(SOIL_RGB[s.stage]) * 2.2 * rng.uniform(0.85, 1.15, (n, 1)), 0, 1)
+    return Clutter(x, y, np.full(n, 0.003), rng.uniform(-np.pi, np.pi, n), size, rgba)
+
+
+def _merge_clutter(a: Clutter | None, b: Clutter) -> Clutter:
+    """``a`` and ``b`` in one pool, sorted by ``x`` (the streamer's window search needs it)."""
+    parts = [c for c in (a, b) if c is not None]
+    cat = {k: np.concatenate([getattr(c, k) for c in parts]) for k in ("x", "y", "z", "yaw", "size", "rgba")}
+    order = np.argsort(cat["x"], kind="stable")
+    return Clutter(**{k: v[order] for k, v in cat.items()})
 
 
 def _plant_colors(s: Scenario, rng: np.random.Generator, n: int) -> np.ndarray:

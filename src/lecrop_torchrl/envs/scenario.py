@@ -22,8 +22,10 @@ Field realism (all optional; absent, each keeps the plain world of regular rows,
   (0-0.08 m: two wheel ruts along each lane).
 * ``light``: ``ambient``, ``diffuse`` (the headlight, 0-1), ``sun`` (directional, 0-1.5) from
   ``sun_elevation_deg`` / ``sun_azimuth_deg``; ``flecks_per_m2`` (0-10): sun flecks through the canopy, bright
-  patches on the ground the camera sees (not matter: the LiDAR does not); ``exposure_target`` (0: fixed exposure;
-  0.1-0.9: an auto-exposing camera that scales each frame towards this mean brightness).
+  patches on the ground the camera sees (not matter: the LiDAR does not); ``gap_sun_per_m2`` (0-40): sunlit
+  patches where a gap opens the canopy (over each gap's length, one row spacing wide, centred on the missing row;
+  light, as the flecks); ``exposure_target`` (0: fixed exposure; 0.1-0.9: an auto-exposing camera that scales each
+  frame towards this mean brightness).
 
 Perception: ``backbone`` (optional): the RowFollowNet weights (a folder, relative to the repository root) that
 backbone perception uses in this world when the caller names none (absent: the shipped
@@ -406,7 +408,8 @@ class _Validator:
         value = self.numbers(field, value, {
             "ambient": (0.45, 0.0, 1.0), "diffuse": (0.5, 0.0, 1.0), "sun": (0.6, 0.0, 1.5),
             "sun_elevation_deg": (70.11, 5.0, 90.0), "sun_azimuth_deg": (33.69, -180.0, 180.0),
-            "flecks_per_m2": (0.0, 0.0, 10.0), "exposure_target": (0.0, 0.0, 0.9)})
+            "flecks_per_m2": (0.0, 0.0, 10.0), "gap_sun_per_m2": (0.0, 0.0, 40.0),
+            "exposure_target": (0.0, 0.0, 0.9)})
         return value
 
     def check_start(self, field, value):

@@ -367,4 +367,6 @@ def test_the_value_learns_which_states_are_lost_corr_q_return_rises(tmp_path):
     trained = corr(agent_from_checkpoint(summary["checkpoint"]))
     before = 0.0 if untrained != untrained else untrained  # NaN: Q constant (the zero-initialised head)
     print(f"corr(Q, return): untrained {untrained}, trained {trained}")
-    assert trained > 0.4 and trained > before + 0.3, (untrained, trained)  # measured: NaN, then 0.57
+    # measured after 300 steps: 0.57 (EPYC Zen 3, AVX2), 0.40-0.41 (EPYC Zen 4, AVX-512: other kernels, another
+    # trajectory; 0.41-0.51 after 600 steps over three seeds); a constant or untrained Q gives NaN or about 0
+    assert trained > 0.3 and trained > before + 0.3, (untrained, trained)

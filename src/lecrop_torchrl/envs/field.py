@@ -291,8 +291,14 @@ def _ground_clutter(s: Scenario, rng: np.random.Generator, rows: range, drift: R
 def _sun_flecks(s: Scenario, rng: np.random.Generator, rows: range) -> Clutter:
     """Bright patches of sunlight on the ground under the canopy, in the lanes and under the rows."""
     x, y = _lane_area_points(s, rng, rows, s.light["flecks_per_m2"], 0.75)
+    return _sunlit_patches(s, rng, x, y, (0.04, 0.15))
+
+
+def _sunlit_patches(s: Scenario, rng: np.random.Generator, x: np.ndarray, y: np.ndarray,
+                    radius: tuple[float, float]) -> Clutter:
+    """Flat ellipses of sunlit soil at ``x``, ``y`` (radius drawn over ``radius``), sorted by ``x``."""
     n = len(x)
-    r = rng.uniform(0.04, 0.15, n)
+    r = rng.uniform(*radius, n)
     size = np.stack([r, r * rng.uniform(0.5, 1.0, n), np.full(n, 0.001)], 1)
     rgba = np.ones((n, 4))
     # sunlit soil: the ground's own colour, brightened (the ``fleck`` material adds emission on top)
@@ -312,13 +318,8 @@ def _gap_sunlight(s: Scenario, rng: np.random.Generator, gaps: list[tuple[int, f
         x = rng.uniform(x0, x1, count)
         xs.append(x)
         ys.append((row + rng.uniform(-0.5, 0.5, count)) * s.row_spacing + drift.offset(x))
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    n = len(x)
-    r = rng.uniform(0.08, 0.25, n)  # larger than the canopy's flecks: the opening lets the sun through in patches
-    size = np.stack([r, r * rng.uniform(0.5, 1.0, n), np.full(n, 0.001)], 1)
-    rgba = np.ones((n, 4))
-    rgba[:, :3] = np.clip(np.array(SOIL_RGB[s.stage]) * 2.2 * rng.uniform(0.85, 1.15, (n, 1)), 0, 1)
-    return Clutter(x, y, np.full(n, 0.003), rng.uniform(-np.pi, np.pi, n), size, rgba)
+    # larger than the canopy's flecks: the opening lets the sun through in patches
+    return _sunlit_patches(s, rng, np.concatenate(xs), np.concatenate(ys), (0.08, 0.25))
 
 
 def _merge_clutter(a: Clutter | None, b: Clutter) -> Clutter:

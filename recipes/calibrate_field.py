@@ -69,6 +69,10 @@ def calibrate(cfg: DictConfig) -> dict:
     if len(set(names)) != len(names):
         raise SystemExit(f"calibrate_field: level names must be unique, got {names}")
     perception = OmegaConf.to_container(cfg.perception, resolve=True) or {}
+    method_options = OmegaConf.to_container(cfg.get("method_options") or {}, resolve=True)
+    unknown = sorted(set(method_options) - set(cfg.methods))
+    if unknown:
+        raise SystemExit(f"calibrate_field: method_options names {unknown}, not in methods {list(cfg.methods)}")
     commit = git_commit(short=True)
     scores, t0 = {}, time.time()
     for level in levels:
@@ -80,12 +84,15 @@ def calibrate(cfg: DictConfig) -> dict:
         gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
         jobs = level_jobs(overrides, root=str(ROOT), methods=list(cfg.methods), field_runs=int(cfg.field_runs),
                           gap_runs=int(cfg.gap_runs), row_length=cfg.row_length, seed=int(cfg.seed),
-                          perception=perception, max_steps=int(cfg.max_steps_per_run), backbone=cfg.backbone)
+                          perception=perception, max_steps=int(cfg.max_steps_per_run), backbone=cfg.backbone,
+                          method_options={m: {**method_options.get(m, {}), **(level.get("method_options") or {}).get(m, {})}
+                                          for m in cfg.methods})
         cache = out / "runs" / level["name"]
         cache.mkdir(parents=True, exist_ok=True)
         records = run_jobs(jobs, backend="serial" if int(cfg.workers) <= 1 else "process", workers=int(cfg.workers),
                            cache_dir=cache, commit=commit)
-        scores[level["name"]] = {**score_level(records, gap=gap), "overrides": overrides, "runs": len(records)}
+        scores[level["name"]] = {**score_level(records, gap=gap), "overrides": overrides, "runs": len(records),
+                                 **({"method_options": level["method_options"]} if level.get("method_options") else {})}
         s = scores[level["name"]]
         print(f"{level['name']}: " + ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"
                                                for k, v in s["figures"].items() if not k.startswith("failure_modes")))

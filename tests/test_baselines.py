@@ -192,6 +192,39 @@ def test_row_tracker_recovers_pose(offset, heading_deg, gap_left):
     assert math.degrees(tr.heading) == pytest.approx(heading_deg, abs=0.6)
 
 
+@pytest.mark.parametrize("offset,heading_deg", [(0.0, 0.0), (0.1, -4.0), (-0.12, 6.0)])
+def test_row_tracker_falls_back_to_the_next_rows_out(offset, heading_deg):
+    # both of the lane's own rows gone (a one-sided gap with the opposite row thinned away): only the rows 1.125 m
+    # out remain in the 3 x 3 m window
+    pts = _row_points(offset, math.radians(heading_deg), rows=(1.125, -1.125))
+    trackers = {}
+    for outer in (False, True):
+        tr = RowTracker(SPACING, gate=0.2, ransac={"threshold": 0.05}, min_extent=1.0, seed=0, outer_rows=outer)
+        tr.offset, tr.heading = offset * 0.5, math.radians(heading_deg) * 0.5
+        trackers[outer] = (tr, tr.update(pts))
+    (plain, n_plain), (tr, n) = trackers[False], trackers[True]
+    assert n_plain == 0 and plain.offset == pytest.approx(offset * 0.5)  # the prediction kept
+    assert n == 2
+    assert tr.offset == pytest.approx(offset, abs=0.015)
+    assert math.degrees(tr.heading) == pytest.approx(heading_deg, abs=0.6)
+
+
+@pytest.mark.parametrize("gap_left", [False, True])
+def test_row_tracker_outer_rows_change_nothing_where_the_lane_rows_are_seen(gap_left):
+    # a one-sided gap: the left side falls back to the row beyond the gap, which agrees with the right row
+    pts = _row_points(0.08, math.radians(3.0), gap_left=gap_left)
+    est = []
+    for outer in (False, True):
+        tr = RowTracker(SPACING, gate=0.2, ransac={"threshold": 0.05}, seed=0, outer_rows=outer)
+        tr.offset, tr.heading = 0.04, math.radians(1.5)
+        est.append((tr.update(pts), tr.offset, tr.heading))
+    if not gap_left:
+        assert est[0] == est[1]  # bit for bit: the next rows out are never looked at
+    else:
+        assert (est[0][0], est[1][0]) == (1, 2)
+        assert est[1][1] == pytest.approx(0.08, abs=0.015) and math.degrees(est[1][2]) == pytest.approx(3.0, abs=0.6)
+
+
 def test_row_tracker_keeps_the_prediction_without_rows():
     tr = RowTracker(SPACING)
     tr.offset, tr.heading = 0.05, 0.1

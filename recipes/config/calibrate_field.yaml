@@ -9,6 +9,8 @@ workers: 2
 max_steps_per_run: 20000
 perception: {}          # per-method perception override, e.g. {cfpp: analytic} (default: each method's own)
 backbone: null          # RowFollowNet weights for backbone perception (null: checkpoints/rowfollownet)
+method_options: {}      # per-method policy options over the package configs, e.g. {crow: {outer_rows: true}};
+                        # a level may carry its own method_options too (over these)
 out: outputs/calibrate_field
 levels:
   - name: plain

@@ -16,6 +16,11 @@ Pipeline per control step (20 Hz), reading only the LiDAR, the IMU and the wheel
 4. **Row lines**: in the robot frame, points near each *predicted* adjacent row line (left and right,
    from the previous estimate propagated by odometry, gate ``gate``) are fitted by RANSAC
    (:func:`ransac_line`), then refit by least squares with a shared slope when both rows pass.
+   With ``outer_rows``, a side whose adjacent row is not found tries the next row out on that side (1.5
+   spacings from the lane centre) with the same gate: the 3 x 3 m window spans two rows each side, and the
+   paper's CROW "leverages a 3 x 3 m point cloud window to track adjacent rows, succeeding when at least one
+   row remains within the LiDAR field of view". The next row out is only a fallback, so where the lane's
+   own rows are seen the estimate is the same as without it.
 5. **Heading/offset** from the fitted lines (slope -> heading; intercepts and the known row spacing ->
    lateral offset). With one row fitted, that row and the spacing are used; with none, the odometry
    prediction is kept, so tracking continues while at least one row is in view.
@@ -196,8 +201,9 @@ class RowTracker:
     """Heading and lateral offset from the adjacent row lines in the LiDAR window (see module doc)."""
 
     def __init__(self, row_spacing: float = 0.75, gate: float = 0.2, ransac: dict[str, Any] | None = None,
-                 min_extent: float = 1.0, seed: int = 0):
+                 min_extent: float = 1.0, seed: int = 0, outer_rows: bool = False):
         self.s, self.gate, self.min_extent = float(row_spacing), float(gate), float(min_extent)
+        self.outer_rows = bool(outer_rows)
         self.ransac = dict(ransac or {})
         self.rng = np.random.default_rng(seed)
         self.reset()
@@ -211,23 +217,34 @@ class RowTracker:
         self.offset += distance * math.sin(self.heading + 0.5 * dyaw)
         self.heading += dyaw
 
+    #: lateral position of each row line in the lane frame, in row spacings (y left): the lane's own rows,
+    #: then the next ones out
+    ROWS = {"left": 0.5, "right": -0.5, "left_outer": 1.5, "right_outer": -1.5}
+
     def expected_lines(self) -> dict[str, tuple[float, float]]:
-        """Predicted (a, b) of ``y = a + b x`` in the robot frame for the left and right rows."""
+        """Predicted (a, b) of ``y = a + b x`` in the robot frame for every row line the tracker may fit."""
         c, b = math.cos(self.heading), -math.tan(self.heading)
-        return {"left": ((self.s / 2 - self.offset) / c, b), "right": ((-self.s / 2 - self.offset) / c, b)}
+        return {k: ((u * self.s - self.offset) / c, b) for k, u in self.ROWS.items()}
+
+    def _fit(self, local: np.ndarray, line: tuple[float, float]) -> np.ndarray | None:
+        a0, b0 = line
+        near = local[np.abs(local[:, 1] - (a0 + b0 * local[:, 0])) < self.gate]
+        fit = ransac_line(near, self.rng, **self.ransac)
+        if fit is None:
+            return None
+        inl = near[fit[2]]
+        return inl if np.ptp(inl[:, 0]) >= self.min_extent else None
 
     def update(self, local: np.ndarray) -> int:
         """Fit the rows in window points [N, 2] (robot frame); updates the estimate; returns rows fitted."""
-        fits = {}
-        for side, (a0, b0) in self.expected_lines().items():
-            near = local[np.abs(local[:, 1] - (a0 + b0 * local[:, 0])) < self.gate]
-            fit = ransac_line(near, self.rng, **self.ransac)
-            if fit is None:
-                continue
-            inl = near[fit[2]]
-            if np.ptp(inl[:, 0]) < self.min_extent:
-                continue
-            fits[side] = inl
+        lines, fits = self.expected_lines(), {}
+        for side in ("left", "right"):
+            inl = self._fit(local, lines[side])
+            if inl is None and self.outer_rows:
+                side = f"{side}_outer"
+                inl = self._fit(local, lines[side])
+            if inl is not None:
+                fits[side] = inl
         self.fitted = len(fits)
         if not fits:
             return 0
@@ -244,7 +261,7 @@ class RowTracker:
         sol, *_ = np.linalg.lstsq(A, Y, rcond=None)
         heading = -math.atan(sol[0])
         c = math.cos(heading)
-        offsets = [(self.s / 2 if k == "left" else -self.s / 2) - sol[j + 1] * c for j, k in enumerate(sides)]
+        offsets = [self.ROWS[k] * self.s - sol[j + 1] * c for j, k in enumerate(sides)]
         self.heading, self.offset = heading, float(np.mean(offsets))
         return self.fitted
 
@@ -260,7 +277,8 @@ class CrowPolicy(nn.Module):
         self._episodes = 0
         w = cfg["window"]
         self.window = PointWindow((w["x_min"], w["x_min"] + w["length"]), w["width"] / 2, w["voxel"])
-        self.tracker = RowTracker(cfg["row_spacing"], cfg["gate"], cfg["ransac"], cfg["min_extent"], seed=self.seed)
+        self.tracker = RowTracker(cfg["row_spacing"], cfg["gate"], cfg["ransac"], cfg["min_extent"], seed=self.seed,
+                                  outer_rows=cfg.get("outer_rows", False))
         self.noise = OdometryNoise(**cfg["odometry_noise"])
         self.rng = np.random.default_rng(self.seed)
         self.odom = Odometry(self.noise, self.rng)

@@ -65,14 +65,17 @@ class Job:
 def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dict[str, Any] | None = None,
              methods: Iterable[str] | None = None, perception: str | None = None,
              max_steps: int = 20000, agent: str | None = None,
-             agent_options: dict[str, Any] | None = None, backbone: str | None = None) -> list[Job]:
+             agent_options: dict[str, Any] | None = None, backbone: str | None = None,
+             method_options: dict[str, dict[str, Any]] | None = None) -> list[Job]:
     """The jobs of one experiment: ``runs`` per method, alternating directions, cycling the scenario's lanes.
 
     With several scenario files (the gap's two stages), runs take them in turn by pairs (``F F H H F ...``), so
     that each file gets both directions; 15 gap runs are 8 flowering and 7 harvested.
 
     ``agent``: an agent checkpoint the ``lecropfollow*`` methods load instead of the shipped one;
-    ``agent_options``: further options of their policy factory (e.g. ``{"choice": "mean"}``).
+    ``agent_options``: further options of their policy factory (e.g. ``{"choice": "mean"}``);
+    ``method_options``: options of any method's policy factory by method name (e.g. ``{"crow": {"outer_rows":
+    True}}``), over its package config.
     """
     from lecrop_torchrl.envs import load_scenario
 
@@ -86,11 +89,13 @@ def jobs_for(experiment: str, *, root: str, runs: int, seed: int, overrides: dic
     out = []
     for method in methods or default_methods:
         learned = method.startswith("lecropfollow")
+        opts = {**(dict(agent_opts) if learned else {}), **((method_options or {}).get(method) or {})}
+        opts = tuple(sorted(opts.items()))
         for i in range(runs):
             k = (i // 2) % len(paths)
             out.append(Job(experiment, method, paths[k], i, seed + i, scenarios[k].lanes[i % len(scenarios[k].lanes)],
                            -1 if i % 2 else 1, ov, perception, int(max_steps),
-                           agent if learned else None, agent_opts if learned else (), backbone=backbone))
+                           agent if learned else None, opts, backbone=backbone))
     return out
 
 

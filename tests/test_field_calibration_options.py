@@ -1,0 +1,26 @@
+"""Per-method policy options in the calibration's runs (e.g. CROW with the next rows out as a fallback)."""
+
+import pytest
+from conftest import ROOT
+
+
+def test_method_options_reach_their_method_only_and_its_policy():
+    from lecrop_torchrl.evaluation.experiments import _policy as job_policy
+    from lecrop_torchrl.evaluation.field_calibration import level_jobs
+
+    jobs = level_jobs({}, root=str(ROOT), field_runs=0, gap_runs=2, method_options={"crow": {"outer_rows": True}})
+    by = {m: [j for j in jobs if j.method == m] for m in ("cfpp", "crow")}
+    assert all(j.options == () for j in by["cfpp"])
+    assert all(j.options == (("outer_rows", True),) for j in by["crow"])
+    plain = level_jobs({}, root=str(ROOT), field_runs=0, gap_runs=2, methods=["crow"])
+    assert all(j.options == () for j in plain)  # no options: the runs (and their cache keys) as before
+    policy, _ = job_policy(by["crow"][0])
+    assert policy.module.tracker.outer_rows is True
+    assert job_policy(plain[0])[0].module.tracker.outer_rows is False
+
+
+def test_an_unknown_method_option_names_the_key():
+    from lecrop_torchrl.baselines.crow import crow_policy
+
+    with pytest.raises((KeyError, ValueError), match="outer_row"):
+        crow_policy(outer_row=True)

@@ -225,11 +225,19 @@ def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
 def _run_options(job: Job) -> tuple[tuple[str, Any], ...]:
     """The policy options a run used, as its cache key names them.
 
-    A LeCropFollow run's elite rule is spelt out even when the job leaves it to the policy's default, so a
-    changed default never re-uses old runs; TD-MPC2's draw, which every run stored before the option existed
-    used, is left out, so those runs keep their keys.
+    A LeCropFollow run's elite rule and CROW's ``outer_rows`` are spelt out even when the job leaves them to
+    the policy's default, so a changed default never re-uses old runs; the values every run stored before the
+    option existed used (TD-MPC2's draw, the lane's rows only) are left out, so those runs keep their keys.
     """
     options = dict(job.options)
+    if job.method == "crow":
+        # CROW's fallback to the next rows out is spelt out too; every run stored before the option existed fitted
+        # the lane's rows only, so that value is left out and those runs keep their keys
+        from lecrop_torchrl.baselines.common import load_config
+
+        options.setdefault("outer_rows", bool(load_config("crow")["outer_rows"]))
+        if not options["outer_rows"]:
+            del options["outer_rows"]
     if job.method.startswith("lecropfollow"):
         from lecrop_torchrl.planning.lecropfollow import DEFAULT_CHOICE
 

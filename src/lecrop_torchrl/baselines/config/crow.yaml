@@ -7,7 +7,7 @@ min_height: 0.1            # m above the ground: lower hits are ground, not plan
 window: {x_min: -1.5, length: 3.0, width: 3.0, voxel: 0.04}   # 3 x 3 m around the robot (robot frame)
 gate: 0.2                  # m, points this close to a predicted row line are that row's candidates
 min_extent: 1.0            # m, a fitted row must span this much along x
-outer_rows: false          # a side whose own row is not found tries the next row out (1.5 spacings from the lane centre)
+outer_rows: true           # a side whose own row is not found tries the next row out (1.5 spacings from the lane centre)
 ransac: {iterations: 64, threshold: 0.06, max_slope: 0.6, min_inliers: 10}
 odometry_noise: {scale_sigma: 0.01, wheel_noise: 0.05, gyro_bias_sigma: 0.003, gyro_bias_walk: 0.0001, gyro_noise: 0.005}
 controller:

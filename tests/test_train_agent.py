@@ -168,7 +168,9 @@ def test_a_run_killed_mid_episode_resumes_and_ends_bit_identical_to_an_uninterru
     saved = torch.load(ckpt, weights_only=False)
     # due at 100 and 200, taken at the episode ends 120 and 200 (40-step episodes)
     assert saved["counters"]["agent_step"] == 200 and saved["extra"]["env_rng"] is not None
-    assert saved["extra"]["buffer"]["_storage"]["_storage"]["observation"].dtype == torch.float16
+    stored = saved["extra"]["buffer"]["_storage"]
+    assert stored["_storage"]["observation"].dtype == torch.float16
+    assert stored["_storage"]["observation"].shape[0] == stored["_len"] == 200  # the written rows, not the capacity
 
     resumed = AgentTraining(config(tmp_path / "killed", **kw, resume=str(ckpt)), make_env=toy_factory()).run()
     assert resumed["counters"] == full["counters"]
@@ -370,3 +372,45 @@ def test_the_value_learns_which_states_are_lost_corr_q_return_rises(tmp_path):
     # measured after 300 steps: 0.57 (EPYC Zen 3, AVX2), 0.40-0.41 (EPYC Zen 4, AVX-512: other kernels, another
     # trajectory; 0.41-0.51 after 600 steps over three seeds); a constant or untrained Q gives NaN or about 0
     assert trained > 0.3 and trained > before + 0.3, (untrained, trained)
+
+
+def test_a_compact_buffer_state_loads_back_to_the_same_samples_and_writes():
+    """The checkpoint keeps a buffer's written rows only; loaded back (padded to its capacity) it samples what
+    the original samples and the next episode lands where the original's does."""
+    from tensordict import TensorDict
+
+    from lecrop_torchrl.training.replay import buffer_state, load_buffer_state, make_buffer
+
+    def episode(seed, n=12):
+        g = torch.Generator().manual_seed(seed)
+        done = torch.zeros(n, 1, dtype=torch.bool)
+        done[-1] = True
+        return TensorDict({"observation": torch.randn(n, 5, generator=g), "action": torch.randn(n, 2, generator=g),
+                           ("next", "observation"): torch.randn(n, 5, generator=g),
+                           ("next", "reward"): torch.randn(n, 1, generator=g),
+                           ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool), ("next", "done"): done}, [n])
+
+    a = make_buffer(100, 3, 4, dtype="float16", seed=3)
+    for s in range(3):
+        a.extend(episode(s))
+    state = buffer_state(a)
+    assert state["_storage"]["_storage"]["observation"].shape[0] == 36 and state["_storage"]["compact_capacity"] == 100
+    b = make_buffer(100, 3, 4, dtype="float16", seed=99)
+    load_buffer_state(b, torch.load(_roundtrip(state), weights_only=False))
+    assert len(b) == 36
+    for _ in range(3):
+        _assert_equal(a.sample().to_dict(), b.sample().to_dict())
+    a.extend(episode(7))
+    b.extend(episode(7))
+    assert len(a) == len(b) == 48
+    rows = lambda sd: {k: v[:48] for k, v in sd["_storage"]["_storage"].items()}  # noqa: E731 (the rest is unwritten)
+    _assert_equal(rows(a.state_dict()), rows(b.state_dict()))
+
+
+def _roundtrip(obj):
+    import io
+
+    f = io.BytesIO()
+    torch.save(obj, f)
+    f.seek(0)
+    return f

@@ -42,7 +42,7 @@ from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.training.curves import plot_training_curves
 from lecrop_torchrl.training.envs import env_factory, eval_env_factory, make_eval_env
-from lecrop_torchrl.training.replay import EpisodeWriter, make_buffer
+from lecrop_torchrl.training.replay import EpisodeWriter, buffer_state, load_buffer_state, make_buffer
 from lecrop_torchrl.training.resume import EnvRngSnapshot, find_rngs, set_rng_states
 from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
 from lecrop_torchrl.world_model import (
@@ -268,7 +268,7 @@ class AgentTraining:
         load_checkpoint(cfg["resume"], self.agent, self.learner, restore_rng=False)
         self.counters.update(payload["counters"])
         if "buffer" in payload["extra"]:
-            self.buffer.load_state_dict(payload["extra"]["buffer"])
+            load_buffer_state(self.buffer, payload["extra"]["buffer"])
         elif len(self.buffer):
             print(f"train_agent: resuming {cfg['resume']} with the {len(self.buffer)} transitions of the buffer "
                   "handed in", file=sys.stderr)
@@ -306,7 +306,7 @@ class AgentTraining:
                                  "wall_s": self._wall_s(),
                                  "env_rng": self.rng_snapshot.before_reset if at_boundary else None}
         if self.cfg.get("save_buffer", True):
-            extra["buffer"] = self.buffer.state_dict()
+            extra["buffer"] = buffer_state(self.buffer)  # the written transitions only (not the capacity)
         save_checkpoint(self.ckpt_path, self.agent, self.learner, counters=self.counters, extra=extra)
 
     def update(self, step: int) -> None:

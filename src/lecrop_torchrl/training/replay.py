@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
 from torchrl.envs import DTypeCastTransform
 
@@ -104,3 +106,38 @@ class EpisodeWriter:
             ended.append({"return": float(episode["next", "reward"].sum()), "length": float(len(episode)),
                           "terminated": float(episode["next", "terminated"].any())})
         return ended
+
+
+def buffer_state(buffer: TensorDictReplayBuffer) -> dict[str, Any]:
+    """The buffer's ``state_dict`` with its storage cut to the transitions written.
+
+    TorchRL's in-memory storage is allocated for its whole capacity at the first write, and its ``state_dict``
+    holds all of it, zeros included (2.2 GB at float16 for the 40 000 crop-row transitions, however few are
+    written). Until the round-robin writer wraps, the written transitions are the first ``len(buffer)``, so
+    those alone are kept (copied: a saved view would carry its whole storage); :func:`load_buffer_state` pads
+    them back. A full buffer, or one on another storage, is returned as TorchRL gives it.
+    """
+    state = buffer.state_dict()
+    st = state.get("_storage")
+    if not isinstance(st, dict) or not isinstance(st.get("_storage"), dict):
+        return state
+    stored = TensorDict().load_state_dict(st["_storage"], strict=False)  # the storage's tensors, by reference
+    n, capacity = int(st.get("_len", 0)), stored.shape[0] if stored.batch_dims else 0
+    if 0 < n < capacity:
+        st["_storage"] = stored[:n].clone().state_dict()
+        st["compact_capacity"] = int(capacity)
+    return state
+
+
+def load_buffer_state(buffer: TensorDictReplayBuffer, state: dict[str, Any]) -> None:
+    """Load a state from :func:`buffer_state` (or TorchRL's own ``state_dict``) into ``buffer``."""
+    st = state.get("_storage")
+    if isinstance(st, dict) and "compact_capacity" in st:
+        st = dict(st)
+        capacity = int(st.pop("compact_capacity"))
+        stored = TensorDict().load_state_dict(st["_storage"], strict=False)
+        rest = capacity - stored.shape[0]
+        pad = stored[:1].apply(lambda t: torch.zeros((rest, *t.shape[1:]), dtype=t.dtype), batch_size=[rest])
+        st["_storage"] = torch.cat([stored, pad], 0).state_dict()
+        state = {**state, "_storage": st}
+    buffer.load_state_dict(state)

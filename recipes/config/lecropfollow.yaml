@@ -22,6 +22,7 @@ eval_episodes: 4
 eval_max_steps: 300
 checkpoint_every: 400
 keep_best: true
-save_buffer: false            # 4 GB buffers do not go into checkpoints; resume refills from fresh episodes
+save_buffer: false            # no buffer in checkpoints (a resume refills from fresh episodes); long runs set
+                              # save_buffer=true buffer_dtype=float16: the written transitions, ~54 kB each
 threads: 2
 out: outputs/train_agent/lecropfollow-s${seed}

@@ -35,17 +35,22 @@ def _common(cfg: DictConfig) -> list[str]:
     return [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
 
 
+def _finetune(cfg: DictConfig) -> list[str]:
+    """Phase 2's overrides: resumed from phase 1's checkpoint, without the buffer that checkpoint may hold."""
+    return [*cfg.finetune, f"resume={Path(cfg.out) / 'checkpoint.pt'}", "resume_buffer=false"]
+
+
 def train_lecropfollow(cfg: DictConfig) -> dict:
     common = _common(cfg)
     t0 = time.time()
     phase1 = train_agent(_phase(common + list(cfg.pretrain)))
-    # carry_buffer: phase 2 goes on filling phase 1's buffer in memory (analytic transitions beside the
-    # backbone ones) instead of starting empty; a checkpoint of it would take 4 GB, so it never goes to disk.
-    # Without it phase 1's buffer is freed here, before phase 2 allocates its own.
+    # carry_buffer: phase 2 goes on filling phase 1's buffer, handed over in memory (analytic transitions
+    # beside the backbone ones), instead of starting empty; without it phase 1's buffer is freed here, before
+    # phase 2 allocates its own. Phase 1's checkpoint may hold its buffer too (save_buffer=true, for an exact
+    # resume of phase 1 itself): phase 2 never loads it from there (resume_buffer=false).
     carried = phase1["buffer"] if cfg.get("carry_buffer", False) else None
     del phase1
-    ckpt = Path(cfg.out) / "checkpoint.pt"
-    summary = train_agent(_phase(common + list(cfg.finetune) + [f"resume={ckpt}"]), buffer=carried)
+    summary = train_agent(_phase(common + _finetune(cfg)), buffer=carried)
     out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}
     if cfg.ship_to:
         manifest = ship_agent(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")
@@ -69,9 +74,8 @@ def main(argv: list[str] | None = None) -> None:
     with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
         cfg = compose("train_lecropfollow", overrides=args)
     if dry:
-        ckpt = Path(cfg.out) / "checkpoint.pt"
         phases = {"pretrain": _phase(_common(cfg) + list(cfg.pretrain)),
-                  "finetune": _phase(_common(cfg) + list(cfg.finetune) + [f"resume={ckpt}"])}
+                  "finetune": _phase(_common(cfg) + _finetune(cfg))}
         print(OmegaConf.to_yaml({"train_lecropfollow": OmegaConf.to_container(cfg, resolve=True), **phases}))
         return
     train_lecropfollow(cfg)

@@ -414,3 +414,18 @@ def _roundtrip(obj):
     torch.save(obj, f)
     f.seek(0)
     return f
+
+
+def test_a_new_phase_resumes_the_weights_without_the_checkpoints_buffer(tmp_path, capsys):
+    """resume_buffer=false (phase 2 of train_lecropfollow): counters and weights come back, the buffer starts
+    empty even though the checkpoint holds one; resume_buffer=true (a killed phase) gets it back whole."""
+    from lecrop_torchrl.training import AgentTraining
+
+    first = train_agent(config(tmp_path / "p1", steps=120), make_env=toy_factory())
+    ck = first["checkpoint"]
+    assert len(first["buffer"]) > 0 and "buffer" in torch.load(ck, weights_only=False)["extra"]
+    fresh = AgentTraining(config(tmp_path / "p1", steps=160, resume=ck, resume_buffer=False), make_env=toy_factory())
+    assert fresh.counters["agent_step"] == 120 and len(fresh.buffer) == 0
+    assert "resume_buffer=false" in capsys.readouterr().err
+    again = AgentTraining(config(tmp_path / "p1", steps=160, resume=ck), make_env=toy_factory())
+    assert len(again.buffer) == len(first["buffer"])

@@ -22,6 +22,8 @@ buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13
 buffer_dtype: float32       # float32 | float16 | bfloat16: the observations' dtype in the buffer (and its checkpoint);
                             # float16 halves both (cast back to float32 when sampled)
 resume: null                # path to a checkpoint.pt to continue
+resume_buffer: true         # load the checkpoint's replay buffer (false: begin with an empty one, as a new phase
+                            # on other heatmaps does; the weights, optimisers and counters still resume)
 utd: 1                      # updates per agent step after seeding
 collector:                  # how transitions are collected (TorchRL collectors)
   kind: sync                # sync: torchrl.collectors.Collector in this process; ray: a RayCollector of `workers`

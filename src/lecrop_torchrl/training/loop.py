@@ -267,8 +267,11 @@ class AgentTraining:
         cfg, payload = self.cfg, self.payload
         load_checkpoint(cfg["resume"], self.agent, self.learner, restore_rng=False)
         self.counters.update(payload["counters"])
-        if "buffer" in payload["extra"]:
+        if "buffer" in payload["extra"] and cfg.get("resume_buffer", True):
             load_buffer_state(self.buffer, payload["extra"]["buffer"])
+        elif "buffer" in payload["extra"] and not len(self.buffer):
+            print(f"train_agent: resume_buffer=false: {cfg['resume']}'s replay buffer is left out, the run "
+                  "begins with an empty one", file=sys.stderr)
         elif len(self.buffer):
             print(f"train_agent: resuming {cfg['resume']} with the {len(self.buffer)} transitions of the buffer "
                   "handed in", file=sys.stderr)

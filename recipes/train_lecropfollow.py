@@ -1,11 +1,14 @@
 """The shipped LeCropFollow agent from nothing: analytic pre-training, backbone fine-tuning, ship.
 
     python recipes/train_lecropfollow.py [seed=1] [ship_to=null]
+    python recipes/train_lecropfollow.py <the same overrides> resume=true    # go on from <out>/checkpoint.pt
 
 Runs the training loop (:mod:`lecrop_torchrl.training.loop`) twice on ``recipes/config/lecropfollow.yaml`` (the cylinder world
 only): phase 1 on analytic heatmaps, phase 2 resumed on the frozen backbone's heatmaps with
 ``keep_best=true``; then :func:`~lecrop_torchrl.training.shipping.ship_agent` writes ``phase 2``'s best weights and the manifest to
-``ship_to``. Why two phases: in our runs the agent drove whole 500-step training episodes after 400 steps
+``ship_to``. ``resume=true`` goes on from the run's checkpoint in whichever phase it was taken
+(:func:`~lecrop_torchrl.training.phases.resume_plan`): a killed phase resumes exactly, a finished phase 1 starts
+phase 2. Why two phases: in our runs the agent drove whole 500-step training episodes after 400 steps
 on analytic heatmaps (eval return 198 +- 8) but not after 3-5 k steps trained on the backbone from scratch
 (25-40); see ``docs/agent.md`` and ``docs/results/lecropfollow_training/``.
 """
@@ -17,10 +20,12 @@ import sys
 import time
 from pathlib import Path
 
+import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from lecrop_torchrl.training import train_agent
+from lecrop_torchrl.training.phases import resume_plan
 from lecrop_torchrl.training.shipping import ship_agent
 
 CONFIG = Path(__file__).resolve().parent / "config"
@@ -35,22 +40,38 @@ def _common(cfg: DictConfig) -> list[str]:
     return [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
 
 
-def _finetune(cfg: DictConfig) -> list[str]:
-    """Phase 2's overrides: resumed from phase 1's checkpoint, without the buffer that checkpoint may hold."""
-    return [*cfg.finetune, f"resume={Path(cfg.out) / 'checkpoint.pt'}", "resume_buffer=false"]
+def _finetune(cfg: DictConfig, resume_buffer: bool = False) -> list[str]:
+    """Phase 2's overrides: resumed from the run's checkpoint; with phase 1's, without the buffer it may hold."""
+    return [*cfg.finetune, f"resume={Path(cfg.out) / 'checkpoint.pt'}", f"resume_buffer={str(resume_buffer).lower()}"]
 
 
 def train_lecropfollow(cfg: DictConfig) -> dict:
     common = _common(cfg)
     t0 = time.time()
-    phase1 = train_agent(_phase(common + list(cfg.pretrain)))
-    # carry_buffer: phase 2 goes on filling phase 1's buffer, handed over in memory (analytic transitions
-    # beside the backbone ones), instead of starting empty; without it phase 1's buffer is freed here, before
-    # phase 2 allocates its own. Phase 1's checkpoint may hold its buffer too (save_buffer=true, for an exact
-    # resume of phase 1 itself): phase 2 never loads it from there (resume_buffer=false).
-    carried = phase1["buffer"] if cfg.get("carry_buffer", False) else None
-    del phase1
-    summary = train_agent(_phase(common + _finetune(cfg)), buffer=carried)
+    ckpt = Path(cfg.out) / "checkpoint.pt"
+    if cfg.get("resume"):  # go on from the run's checkpoint, in whichever phase it was taken
+        plan = resume_plan(ckpt, int(_phase(common + list(cfg.pretrain))["steps"]),
+                           int(_phase(common + list(cfg.finetune))["steps"]))
+        todo = [k for k in ("phase1", "phase2") if plan[k] is not None]
+        print(f"train_lecropfollow: resume=true, {ckpt} at agent step {plan['at']}: running {todo or 'nothing'}")
+    else:
+        plan = {"phase1": {"resume": None}, "phase2": {"resume_buffer": False}}
+    carried = None
+    if plan["phase1"] is not None:
+        resume1 = [f"resume={plan['phase1']['resume']}"] if plan["phase1"]["resume"] else []
+        phase1 = train_agent(_phase(common + list(cfg.pretrain) + resume1))
+        # carry_buffer: phase 2 goes on filling phase 1's buffer, handed over in memory (analytic transitions
+        # beside the backbone ones), instead of starting empty; without it phase 1's buffer is freed here, before
+        # phase 2 allocates its own. Phase 1's checkpoint may hold its buffer too (save_buffer=true, for an exact
+        # resume of phase 1 itself): phase 2 never loads it from there (resume_buffer=false).
+        carried = phase1["buffer"] if cfg.get("carry_buffer", False) else None
+        del phase1
+    elif cfg.get("carry_buffer", False) and plan["phase2"] is not None:
+        plan["phase2"]["resume_buffer"] = True  # phase 1 ended before: its buffer is in its checkpoint, if saved
+    if plan["phase2"] is not None:
+        summary = train_agent(_phase(common + _finetune(cfg, plan["phase2"]["resume_buffer"])), buffer=carried)
+    else:
+        summary = {"evals": torch.load(ckpt, weights_only=False, mmap=True)["extra"].get("evals", [])}
     out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}
     if cfg.ship_to:
         manifest = ship_agent(Path(cfg.out), Path(cfg.ship_to), [], "best.pt")

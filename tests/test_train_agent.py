@@ -429,3 +429,29 @@ def test_a_new_phase_resumes_the_weights_without_the_checkpoints_buffer(tmp_path
     assert "resume_buffer=false" in capsys.readouterr().err
     again = AgentTraining(config(tmp_path / "p1", steps=160, resume=ck), make_env=toy_factory())
     assert len(again.buffer) == len(first["buffer"])
+
+
+def test_the_resume_plan_of_a_two_phase_run(tmp_path):
+    """From nothing, inside phase 1, at its end, inside phase 2, finished; a checkpoint of another run is refused."""
+    from lecrop_torchrl.training.phases import resume_plan
+
+    ck = tmp_path / "checkpoint.pt"
+
+    def write(done, target):
+        torch.save({"counters": {"agent_step": done}, "extra": {"config": {"steps": target}}}, ck)
+
+    assert resume_plan(ck, 100, 300) == {"phase1": {"resume": None},
+                                         "phase2": {"resume": str(ck), "resume_buffer": False}, "at": 0}
+    write(40, 100)
+    assert resume_plan(ck, 100, 300)["phase1"] == {"resume": str(ck)}
+    write(100, 100)
+    plan = resume_plan(ck, 100, 300)
+    assert plan["phase1"] is None and plan["phase2"] == {"resume": str(ck), "resume_buffer": False}
+    write(180, 300)
+    plan = resume_plan(ck, 100, 300)
+    assert plan["phase1"] is None and plan["phase2"] == {"resume": str(ck), "resume_buffer": True} and plan["at"] == 180
+    write(300, 300)
+    assert resume_plan(ck, 100, 300)["phase2"] is None
+    write(50, 200)
+    with pytest.raises(ValueError, match="checkpoint.pt: its phase runs to 200"):
+        resume_plan(ck, 100, 300)

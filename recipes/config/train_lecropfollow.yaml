@@ -2,6 +2,7 @@
 seed: 1
 out: outputs/train_agent/lecropfollow-s${seed}
 ship_to: checkpoints/lecropfollow     # null: do not ship
+resume: false                         # true: go on from <out>/checkpoint.pt, in whichever phase it was taken
 threads: 2                            # torch threads of both phases (1 when another heavy job shares the 2 cores)
 overrides: []                         # train_agent overrides of both phases, e.g. a training world with lanes that
                                       # lose both rows: 'overrides=["+env.overrides.random_gaps={per_100m: 4.0,

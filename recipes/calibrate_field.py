@@ -69,7 +69,8 @@ def calibrate(cfg: DictConfig) -> dict:
     if len(set(names)) != len(names):
         raise SystemExit(f"calibrate_field: level names must be unique, got {names}")
     perception = OmegaConf.to_container(cfg.perception, resolve=True) or {}
-    method_options = OmegaConf.to_container(cfg.get("method_options") or {}, resolve=True)
+    method_options = cfg.get("method_options")
+    method_options = OmegaConf.to_container(method_options, resolve=True) if method_options else {}
     unknown = sorted(set(method_options) - set(cfg.methods))
     if unknown:
         raise SystemExit(f"calibrate_field: method_options names {unknown}, not in methods {list(cfg.methods)}")

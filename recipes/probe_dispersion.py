@@ -23,10 +23,10 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from lecrop_torchrl.envs import load_scenario  # noqa: E402
+from lecrop_torchrl.evaluation.dispersion import PoseDraw, compare_to_training, summarise, world_dispersion  # noqa: E402
 from lecrop_torchrl.evaluation.report import write_csv  # noqa: E402
 from lecrop_torchrl.geometry.keypoints import CHANNELS  # noqa: E402
 from lecrop_torchrl.io import write_json_atomic  # noqa: E402
-from lecrop_torchrl.perception.dispersion import PoseDraw, compare_to_training, summarise, world_dispersion  # noqa: E402
 from lecrop_torchrl.provenance import provenance  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lecrop_torchrl.perception.dispersion import PoseDraw, compare_to_training, summarise, world_dispersion
+from lecrop_torchrl.evaluation.dispersion import PoseDraw, compare_to_training, summarise, world_dispersion
 
 
 def test_pose_draws_are_shared_bounded_and_reproducible():

@@ -278,7 +278,7 @@ class CrowPolicy(nn.Module):
         w = cfg["window"]
         self.window = PointWindow((w["x_min"], w["x_min"] + w["length"]), w["width"] / 2, w["voxel"])
         self.tracker = RowTracker(cfg["row_spacing"], cfg["gate"], cfg["ransac"], cfg["min_extent"], seed=self.seed,
-                                  outer_rows=cfg.get("outer_rows", False))
+                                  outer_rows=cfg["outer_rows"])
         self.noise = OdometryNoise(**cfg["odometry_noise"])
         self.rng = np.random.default_rng(self.seed)
         self.odom = Odometry(self.noise, self.rng)

@@ -46,9 +46,9 @@ def world_dispersion(scenario: Any, *, perception: str = "backbone", backbone: s
                      draw: PoseDraw = PoseDraw(), progress: Any = None) -> np.ndarray:
     """Entropy [frames, channels] of ``scenario`` (a path or :class:`~lecrop_torchrl.envs.Scenario`) at ``draw``'s
     poses. ``progress``: a callable called once per frame (a progress bar's ``update``)."""
-    from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.envs import Scenario, load_scenario, make_env
 
-    scn = load_scenario(scenario) if not hasattr(scenario, "row_length") else scenario
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     poses = draw.poses(scn.row_length)
     env = make_env(scn, perception=perception, seed=draw.seed, max_steps=None, backbone=backbone)
     out = []

@@ -17,6 +17,7 @@ import hashlib
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
@@ -24,9 +25,17 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from lecrop_torchrl.envs.crop_row_mjcf import WORLD_PHYSICS, Slots, WorldPhysics, build_mjcf, slot_counts
+from lecrop_torchrl.envs.crop_row_mjcf import (
+    PARKED_Z,
+    WORLD_PHYSICS,
+    Slots,
+    WorldPhysics,
+    build_mjcf,
+    slot_counts,
+)
 from lecrop_torchrl.envs.exposure import AutoExposure
 from lecrop_torchrl.envs.field import Field, generate_field
+from lecrop_torchrl.envs.lens import LensLeaves
 from lecrop_torchrl.envs.lidar import Lidar
 from lecrop_torchrl.envs.rows import STRAIGHT, RowDrift
 from lecrop_torchrl.envs.scenario import Scenario, load_scenario
@@ -252,6 +261,9 @@ class CropRow(base.Task):
         self.spawn_offset, self.spawn_heading = 0.0, 0.0  # pose at spawn_x (m, rad); the lane centre by default
         self._streamer: PlantStreamer | None = None
         self._lidar: Lidar | None = None
+        self._lens: LensLeaves | None = None  # the leaf across the camera's lens (canopy.lens_drag)
+        self._lens_geom = -1
+        self._lens_run_in = False
         self.exposure = AutoExposure(scenario.light["exposure_target"])
 
     # -- episode ---------------------------------------------------------------------------------------------
@@ -259,6 +271,9 @@ class CropRow(base.Task):
         """Bind the geom slots of ``physics`` (called once by :func:`make_environment`)."""
         self._streamer = PlantStreamer(physics, slots, oriented=WORLD_PHYSICS.oriented_slots)
         self._lidar = Lidar(physics) if self.use_lidar else None
+        if slots.lens:
+            self._lens_geom = physics.model.name2id("lens_leaf", "geom")
+            physics.model.geom_sameframe[self._lens_geom] = 0  # placed with an orientation (see PlantStreamer)
         s = self.scenario
         self._heights = terrain_heights(s)
         self._extent = terrain_extent(s)
@@ -271,6 +286,7 @@ class CropRow(base.Task):
             seed = int(self.random.randint(0, 2**31 - 1))
             self.field = generate_field(s, np.random.default_rng(seed), self.rows)
             self._streamer.set_field(self.field)
+            self._lens = LensLeaves(self.field) if self._lens_geom >= 0 else None
         physics.set_lane(s.lane_center(self.lane), self.direction, s.row_length, self.field.drift)
         if self.spawn_x is None:
             along = 0.3
@@ -295,6 +311,35 @@ class CropRow(base.Task):
         self.prev_cmd = self.cmd.copy()
         self.collision_kind = 0
         self.exposure.reset()
+        self._lens_run_in = True  # the camera's pose is known once the reset's kinematics have run
+
+    def _update_lens(self, physics: Physics) -> None:
+        """Move the leaf on the lens with the camera (after a spawn, replay the approach first) and place its
+        geom, in the model and in this frame's kinematics (the renderer draws ``geom_xpos`` as it is now)."""
+        if self._lens is None:
+            return
+        cam_pos = physics.named.data.cam_xpos["front"].copy()
+        cam_mat = physics.named.data.cam_xmat["front"].reshape(3, 3)
+        if self._lens_run_in:
+            self._lens.run_in(cam_pos, -cam_mat[:, 2])
+            self._lens_run_in = False
+        else:
+            self._lens.move(cam_pos)
+        cam = ROBOT.camera
+        placed = self._lens.placement(cam_pos, cam_mat, cam.fovy_deg, cam.width / cam.height)
+        m, d, g = physics.model, physics.data, self._lens_geom
+        if placed is None:
+            m.geom_pos[g] = d.geom_xpos[g] = (0.0, 0.0, PARKED_Z)
+            return
+        pos, mat, size, rgba = placed
+        m.geom_pos[g] = d.geom_xpos[g] = pos
+        d.geom_xmat[g] = mat.reshape(-1)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, mat.reshape(-1))
+        m.geom_quat[g] = quat
+        m.geom_size[g] = size
+        m.geom_rbound[g] = float(np.linalg.norm(size))
+        m.geom_rgba[g] = rgba
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) under world (x, y), bilinear in the height map."""
@@ -370,6 +415,7 @@ class CropRow(base.Task):
         obs["noise_seed"] = int(self.random.randint(0, 2**31 - 1))
         if self._lidar is not None:
             obs["lidar"] = self._lidar.scan(physics)
+        self._update_lens(physics)
         return obs
 
     def _world_x(self, along: float) -> float:

@@ -61,6 +61,7 @@ class Slots:
     canopy: int = 0
     clutter: int = 0
     flecks: int = 0
+    lens: int = 0  # 1: a leaf across the camera's lens can be drawn (canopy.lens_drag)
 
 
 def slot_counts(scenario: Scenario, window: float, n_rows: int) -> Slots:
@@ -78,8 +79,9 @@ def slot_counts(scenario: Scenario, window: float, n_rows: int) -> Slots:
 
     g = s.ground_cover
     gap_sun = s.light["gap_sun_per_m2"] * window * s.row_spacing * 2.0  # up to two openings in the window
+    lens = int(canopy_each > 0 and s.canopy["lens_drag"][1] > 0)
     return Slots(plants, plants * LEAVES_PER_PLANT[s.stage], plants * canopy_each,
-                 pool(g["weeds_per_m2"] + g["residue_per_m2"]), pool(s.light["flecks_per_m2"] * 1.5, gap_sun))
+                 pool(g["weeds_per_m2"] + g["residue_per_m2"]), pool(s.light["flecks_per_m2"] * 1.5, gap_sun), lens)
 
 
 def build_mjcf(scenario: Scenario, heights: np.ndarray, slots: Slots, robot: RobotSpec = ROBOT,
@@ -167,6 +169,11 @@ def build_mjcf(scenario: Scenario, heights: np.ndarray, slots: Slots, robot: Rob
     leaves += "".join(
         f'\n<geom name="fleck_{i}" type="ellipsoid" size="0.1 0.1 0.001" pos="0 0 {PARKED_Z}" contype="0" '
         f'conaffinity="0" group="2" material="fleck"/>' for i in range(slots.flecks))
+    # a leaf across the lens (envs/lens.py places it in front of the camera): drawn by the camera only (group 2,
+    # which the LiDAR's rays skip), no matter for contacts
+    leaves += "".join(
+        f'\n<geom name="lens_leaf" type="ellipsoid" size="0.1 0.04 0.001" pos="0 0 {PARKED_Z}" contype="0" '
+        f'conaffinity="0" group="2"/>' for _ in range(slots.lens))
     light = scenario.light
     el, az = math.radians(light["sun_elevation_deg"]), math.radians(light["sun_azimuth_deg"])
     sun_dir = f"{math.cos(el) * math.cos(az):.6f} {math.cos(el) * math.sin(az):.6f} {-math.sin(el):.6f}"

@@ -54,6 +54,7 @@ class Canopy:
     width: np.ndarray  # half-width (m)
     rgba: np.ndarray
     occludes: np.ndarray  # bool: grows at a height where it crosses the camera's near view
+    drag: np.ndarray | None = None  # m the camera travels with the leaf across its lens once it catches (None: never)
 
 
 @dataclasses.dataclass
@@ -232,6 +233,29 @@ def _clustered_keep(missing: np.ndarray, mean_run: float, rng: np.random.Generat
     return keep
 
 
+def leaf_pose(field: Field, plant: np.ndarray, yaw: np.ndarray, length: np.ndarray, z: np.ndarray,
+              droop: np.ndarray, roll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World centres [m, 3] and orientations [m, 4] (w, x, y, z) of leaves hanging from ``z`` up their plants'
+    (leaning) stalks, pointing ``yaw``, drooping by ``droop`` and twisted by ``roll`` about their own axis: the
+    leaf's local x runs along it, y across its width, z through its blade."""
+    f = field
+    base_x, base_y, up = f.x[plant], f.y[plant], z
+    if f.lean is not None:  # a leaf grows from its stalk, which leans
+        lean, heading = f.lean[plant], f.lean_dir[plant]
+        base_x = base_x + np.sin(lean) * np.cos(heading) * z
+        base_y = base_y + np.sin(lean) * np.sin(heading) * z
+        up = np.cos(lean) * z
+    pos = np.stack([base_x + np.cos(yaw) * np.cos(droop) * length / 2,
+                    base_y + np.sin(yaw) * np.cos(droop) * length / 2,
+                    f.ground[plant] + up - np.sin(droop) * length / 2], 1)
+    # yaw about z, then droop (pitch about the leaf's y), then roll about its own x: q = q_yaw q_pitch q_roll
+    cy, sy, cp, sp, cr, sr = (np.cos(yaw / 2), np.sin(yaw / 2), np.cos(droop / 2), np.sin(droop / 2),
+                              np.cos(roll / 2), np.sin(roll / 2))
+    quat = np.stack([cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
+                     cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr], 1)
+    return pos, quat
+
+
 def _canopy_leaves(s: Scenario, rng: np.random.Generator, height: np.ndarray) -> Canopy:
     """Leaves reaching into the lanes on both sides of each plant, ``canopy.closure`` of the way to the centre."""
     c = s.canopy
@@ -253,7 +277,10 @@ def _canopy_leaves(s: Scenario, rng: np.random.Generator, height: np.ndarray) ->
     rgba[:, :3] = base[0] + (base[1] - base[0]) * rng.random((m, 1))
     roll = rng.uniform(-0.8, 0.8, m)  # leaves twist: not all lie flat to the camera
     occludes = (z >= CAMERA_HEIGHT_BAND[0]) & (z <= 1.0)  # crosses the camera's near view when in the lane
-    return Canopy(plant, yaw, length, z, droop, roll, width, rgba, occludes)
+    drag = None
+    if c["lens_drag"][1] > 0:  # drawn last, and only when asked: canopies without it keep their random stream
+        drag = rng.uniform(*c["lens_drag"], m)
+    return Canopy(plant, yaw, length, z, droop, roll, width, rgba, occludes, drag)
 
 
 def _lane_area_points(s: Scenario, rng: np.random.Generator, rows: range, per_m2: float, across: float):

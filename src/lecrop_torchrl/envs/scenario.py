@@ -10,7 +10,10 @@ Field realism (all optional; absent, each keeps the plain world of regular rows,
   fraction of half the row spacing (1: the two rows' leaves meet over the lane centre; 0: no canopy);
   ``leaves_per_plant`` (1-8), ``height`` [min, max] m where they grow on the stalk (the camera is at 0.5 m),
   ``width`` m, ``droop_deg``. Leaves are seen by the camera and the LiDAR and are soft: brushing one is no
-  collision. In the harvested look they are dry, shorter and droop more.
+  collision. In the harvested look they are dry, shorter and droop more. ``lens_drag`` [min, max] m (0-0.6;
+  absent or 0: off): a leaf the camera runs into bends over the lens and stays across it for a drag drawn per
+  leaf from this range (metres the camera travels on), sliding over the view as it slips off
+  (:mod:`~lecrop_torchrl.envs.lens`); how often that happens follows from the canopy's geometry.
 * ``planting``: ``drift_amplitude`` m (0-0.3) and ``drift_wavelength`` m (5-500): the rows wander sideways
   together, as a planter drifts (ground truth offset and heading are measured from the local centre line);
   ``lean_deg`` (0-25): stalks lean by up to this angle; ``lodged_prob`` (0-0.3): stalks lodged into the lane
@@ -378,12 +381,13 @@ class _Validator:
 
     def check_canopy(self, field, value):
         value = self.mapping(field, value, {"closure": 0.0, "leaves_per_plant": 3, "height": [0.3, 1.4],
-                                            "width": 0.08, "droop_deg": 20.0})
+                                            "width": 0.08, "droop_deg": 20.0, "lens_drag": [0.0, 0.0]})
         value["closure"] = self.check_float(f"{field}.closure", value["closure"])
         self.in_range(f"{field}.closure", value["closure"], 0.0, 1.5)
         value["leaves_per_plant"] = self.check_int(f"{field}.leaves_per_plant", value["leaves_per_plant"])
         self.in_range(f"{field}.leaves_per_plant", value["leaves_per_plant"], 1, 8)
         value["height"] = self.check_range(f"{field}.height", value["height"], 0.05, 3.0)
+        value["lens_drag"] = self.check_range(f"{field}.lens_drag", value["lens_drag"], 0.0, 0.6)
         for key, lo, hi in (("width", 0.02, 0.2), ("droop_deg", 0.0, 60.0)):
             value[key] = self.check_float(f"{field}.{key}", value[key])
             self.in_range(f"{field}.{key}", value[key], lo, hi)

@@ -13,7 +13,7 @@ import numpy as np
 from dm_control.mujoco import Physics
 
 from lecrop_torchrl.envs.crop_row_mjcf import HIDDEN_GROUP, PARKED_Z, Slots
-from lecrop_torchrl.envs.field import Clutter, Field
+from lecrop_torchrl.envs.field import Clutter, Field, leaf_pose
 from lecrop_torchrl.envs.terrain import FAR_TILE_DISTANCE
 
 STREAM_BEHIND, STREAM_AHEAD = 3.0, 15.0  # metres of field kept in geom slots around the robot
@@ -148,24 +148,10 @@ class PlantStreamer:
 
     def _hang(self, model, ids, plant, yaw, length, z, droop, roll, width):
         """Place leaf geoms: from ``z`` up their plant's (leaning) stalk, pointing ``yaw``, drooping, twisted."""
-        f = self.field
-        base_x, base_y, up = f.x[plant], f.y[plant], z
-        if f.lean is not None:  # a leaf grows from its stalk, which leans
-            lean, heading = f.lean[plant], f.lean_dir[plant]
-            base_x = base_x + np.sin(lean) * np.cos(heading) * z
-            base_y = base_y + np.sin(lean) * np.sin(heading) * z
-            up = np.cos(lean) * z
-        model.geom_pos[ids, 0] = base_x + np.cos(yaw) * np.cos(droop) * length / 2
-        model.geom_pos[ids, 1] = base_y + np.sin(yaw) * np.cos(droop) * length / 2
-        model.geom_pos[ids, 2] = f.ground[plant] + up - np.sin(droop) * length / 2
+        model.geom_pos[ids], model.geom_quat[ids] = leaf_pose(self.field, plant, yaw, length, z, droop, roll)
         model.geom_size[ids, 0] = length / 2
         model.geom_size[ids, 1] = width
         model.geom_rbound[ids] = length / 2 + width
-        # yaw about z, then droop (pitch about the leaf's y), then roll about its own x: q = q_yaw q_pitch q_roll
-        cy, sy, cp, sp, cr, sr = (np.cos(yaw / 2), np.sin(yaw / 2), np.cos(droop / 2), np.sin(droop / 2),
-                                  np.cos(roll / 2), np.sin(roll / 2))
-        model.geom_quat[ids] = np.stack([cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
-                                         cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr], 1)
 
     @staticmethod
     def _place_clutter(model, pool: Clutter, ids: np.ndarray, window: tuple[float, float]):

@@ -2,25 +2,32 @@
 
     python recipes/probe_termination.py checkpoint=outputs/train_agent/<run>/checkpoint.pt
 
-Collects failure-rich episodes in the cylinder world on analytic heatmaps (random start heading and offset,
+Collects failure-rich episodes in the cylinder world on analytic heatmaps (``perception=backbone``: the
+backbone's, as a phase-2 agent sees them; random start heading and offset,
 a random steering bias with noise: most episodes end in a collision within ~70 steps), computes the agent's
 predicted next latents ``d(h(o), a)``, and prints, on a held-out third of the episodes, the recall and false
-positives of (1) the agent's own termination head and (2) a fresh head of the same shape fitted on the other
+positives at p > 0.5, the ROC area and the recall within a false-positive budget (``fp_budget``, the goal's 5 %)
+of (1) the agent's own termination head and (2) a fresh head of the same shape fitted on the other
 two thirds with the same weighted BCE while the encoder and dynamics stay frozen. A fresh head that finds the
 collisions where the agent's does not means the latent carries them and the agent's head lacked examples.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import hydra
 import numpy as np
 import torch
 import torch.nn.functional as F
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torchrl.envs.utils import step_mdp
 
 from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.paths import AGENT_CHECKPOINT
+from lecrop_torchrl.provenance import provenance
+from lecrop_torchrl.training.metrics import termination_scores
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint
 from lecrop_torchrl.world_model.layers import make_mlp
 
@@ -48,23 +55,13 @@ def collect(env, n: int, max_heading_deg: float, rng: np.random.Generator):
     return torch.stack(obs), torch.stack(act), torch.tensor(term, dtype=torch.float32)[:, None], np.array(episode)
 
 
-def scores(logits: torch.Tensor, ended: torch.Tensor) -> dict[str, float]:
-    """Recall and false-positive rate at p > 0.5, and the median p on each class."""
-    p = torch.sigmoid(logits)
-    pred, pos = p > 0.5, ended > 0
-    return {"recall": float((pred & pos).sum() / pos.sum().clamp(min=1)),
-            "false_pos_rate": float((pred & ~pos).sum() / (~pos).sum().clamp(min=1)),
-            "p_pos_median": float(p[pos].median()) if pos.any() else float("nan"),
-            "p_neg_median": float(p[~pos].median())}
-
-
 def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
     torch.set_num_threads(int(cfg.threads))
     torch.manual_seed(int(cfg.seed))
     agent = agent_from_checkpoint(cfg.checkpoint or AGENT_CHECKPOINT).eval()
     if agent.termination is None:
         raise SystemExit("probe_termination: this agent has no termination head (agent.episodic=false)")
-    env = make_env(cfg.scenario, perception="analytic", seed=int(cfg.seed), max_steps=None)
+    env = make_env(cfg.scenario, perception=str(cfg.perception), seed=int(cfg.seed), max_steps=None)
     obs, act, ended, episode = collect(env, int(cfg.transitions), float(cfg.max_heading_deg),
                                        np.random.default_rng(int(cfg.seed)))
     env.close()
@@ -82,13 +79,23 @@ def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
         opt.zero_grad()
         loss.backward()
         opt.step()
+    budget = float(cfg.fp_budget)
     with torch.no_grad():
-        out = {"agent_head": scores(own[test], ended[test]), "fresh_head": scores(head(z_next[test]), ended[test])}
+        out = {name: termination_scores(torch.sigmoid(logits[test]).reshape(-1), ended[test].reshape(-1), budget)
+               for name, logits in (("agent_head", own), ("fresh_head", head(z_next)))}
     print(f"{len(obs)} transitions, {len(np.unique(episode))} episodes, {int(ended.sum())} collisions; "
           f"held out: {int(test.sum())} transitions, {int(ended[test].sum())} collisions")
     for name, s in out.items():
-        print(f"  {name:<11} recall {s['recall']:.2f}  false positives {s['false_pos_rate']:.3f}  "
-              f"median p: collisions {s['p_pos_median']:.3f}, others {s['p_neg_median']:.4f}")
+        print(f"  {name:<11} p > 0.5: recall {s['recall']:.2f}, false positives {s['false_pos_rate']:.3f} | "
+              f"AUC {s['auc']:.3f} | at <= {budget:.0%} false positives: recall {s['recall_at_fp_budget']:.2f} "
+              f"(p > {s['threshold_at_fp_budget']:.3g}) | median p: collisions {s['p_pos_median']:.3f}, "
+              f"others {s['p_neg_median']:.4f}")
+    if cfg.out:
+        record = {"checkpoint": str(cfg.checkpoint or AGENT_CHECKPOINT), "transitions": len(obs),
+                  "episodes": int(len(np.unique(episode))), "collisions": int(ended.sum()),
+                  "held_out": {"transitions": int(test.sum()), "collisions": int(ended[test].sum())}, **out,
+                  "provenance": provenance(OmegaConf.to_container(cfg, resolve=True), seeds=int(cfg.seed))}
+        print(f"wrote {write_json_atomic(record, Path(cfg.out))}")
     return out
 
 

@@ -208,11 +208,21 @@ def test_recovery_readings_recover_a_known_reading():
     assert readings([{"scenario_name": "s", "method": "oracle", "trace": [[0.0, 0.0, 0.0, 0.0] + [None] * 4]}]) == []
 
 
-def test_probe_termination_scores_the_agent_head_and_a_fresh_one():
-    proc = _run(str(ROOT / "recipes" / "probe_termination.py"), "transitions=300", "updates=20", cwd=ROOT)
+def test_probe_termination_scores_the_agent_head_and_a_fresh_one(tmp_path):
+    out = tmp_path / "termination.json"
+    proc = _run(str(ROOT / "recipes" / "probe_termination.py"), "transitions=300", "updates=20", f"out={out}",
+                cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "collisions; held out:" in proc.stdout
-    assert "agent_head  recall" in proc.stdout and "fresh_head  recall" in proc.stdout
+    assert "agent_head  p > 0.5: recall" in proc.stdout and "fresh_head  p > 0.5: recall" in proc.stdout
+    record = json.loads(out.read_text())
+    assert f"held out: {record['held_out']['transitions']} transitions" in proc.stdout
+    for head in ("agent_head", "fresh_head"):
+        s = record[head]
+        assert s["fp_budget"] == 0.05 and 0.0 <= s["auc"] <= 1.0
+        assert f"{head:<11} p > 0.5: recall {s['recall']:.2f}" in proc.stdout
+        assert f"recall {s['recall_at_fp_budget']:.2f} (p > {s['threshold_at_fp_budget']:.3g})" in proc.stdout
+    assert record["provenance"]["config"]["perception"] == "analytic"
 
 
 def test_backbone_training_takes_bf16_only_where_the_cpu_has_it():

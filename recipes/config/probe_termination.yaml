@@ -1,10 +1,13 @@
 # recipes/probe_termination.py: can a termination head read collisions from an agent's latent?
 checkpoint: null            # null: the shipped agent (checkpoints/lecropfollow/agent.pt)
 scenario: tasks/train_cylinders.yaml
+perception: analytic        # analytic | backbone (the heatmaps the agent's phase saw)
 transitions: 3000           # failure-rich transitions to collect (analytic heatmaps)
 max_heading_deg: 20.0       # episodes start at a random heading in +-this, offset in +-0.15 m
 updates: 1500               # updates of the fresh head on the frozen latents
 pos_weight: 30.0
+fp_budget: 0.05             # the goal's operating point: recall at <= 5 % false positives
+out: null                   # a JSON path for the scores and their provenance
 seed: 0
 threads: 2
 

@@ -81,7 +81,7 @@ def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
         opt.step()
     budget = float(cfg.fp_budget)
     with torch.no_grad():
-        out = {name: termination_scores(torch.sigmoid(logits[test]).reshape(-1), ended[test].reshape(-1), budget)
+        out = {name: termination_scores(torch.sigmoid(logits[test]), ended[test], budget)
                for name, logits in (("agent_head", own), ("fresh_head", head(z_next)))}
     print(f"{len(obs)} transitions, {len(np.unique(episode))} episodes, {int(ended.sum())} collisions; "
           f"held out: {int(test.sum())} transitions, {int(ended[test].sum())} collisions")

@@ -14,21 +14,23 @@ from conftest import TASKS
 from lecrop_torchrl.envs import load_scenario, make_env
 from lecrop_torchrl.envs.crop_row_mjcf import build_mjcf, slot_counts
 from lecrop_torchrl.envs.field import Canopy, generate_field, leaf_pose
-from lecrop_torchrl.envs.lens import LENS_RADIUS, LensLeaves, _quat_to_mat
+from lecrop_torchrl.envs.lens import LENS_RADIUS, LensLeaves
 from lecrop_torchrl.envs.terrain import terrain_heights
 
 FIELD = TASKS / "field_flowering.yaml"
 DENSE = {"closure": 1.4, "leaves_per_plant": 4, "height": [0.3, 0.9], "droop_deg": 25.0}
 
 
-def test_quaternions_turn_into_mujocos_rotation_matrices():
-    rng = np.random.default_rng(0)
-    q = rng.normal(size=(5, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    for qi, mat in zip(q, _quat_to_mat(q), strict=True):
+def test_the_lens_sees_each_leaf_in_the_orientation_mujoco_draws_it():
+    s = load_scenario(FIELD, canopy={**DENSE, "lens_drag": [0.1, 0.3]}, planting={"lean_deg": 10.0})
+    f = generate_field(s, np.random.default_rng(0), range(0, 4))
+    c = f.canopy
+    _, quat = leaf_pose(f, c.plant, c.yaw, c.length, c.z, c.droop, c.roll)
+    lens = LensLeaves(f)
+    for entry in range(0, len(quat), max(1, len(quat) // 7)):
         ref = np.zeros(9)
-        mujoco.mju_quat2Mat(ref, qi)
-        np.testing.assert_allclose(mat, ref.reshape(3, 3), atol=1e-12)
+        mujoco.mju_quat2Mat(ref, quat[lens._index[entry]])
+        np.testing.assert_allclose(lens._axes[entry], ref.reshape(3, 3), atol=1e-12)
 
 
 def _one_leaf_field(z: float, drag: float = 0.2, yaw: float = np.pi / 2, droop: float = 0.0):

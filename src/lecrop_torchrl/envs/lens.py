@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lecrop_torchrl.envs.field import Field, leaf_pose
 
@@ -28,16 +29,6 @@ LENS_RADIUS = 0.03  # m: how close to a leaf's blade the camera's housing catche
 LENS_DISTANCE = 0.05  # m in front of the camera: just beyond the near clip plane (4 cm)
 RUN_IN = 0.6  # m of approach replayed at a spawn
 SAMPLE = 0.015  # m between the points of the camera's path tested against the leaves (a blade is ~5 mm thick)
-
-
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [m, 3, 3] of unit quaternions [m, 4] (w, x, y, z); columns: the frame's x, y, z axes."""
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], 1),
-        np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], 1),
-        np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], 1),
-    ], 2)
 
 
 class LensLeaves:
@@ -53,7 +44,8 @@ class LensLeaves:
         order = np.argsort(pos[:, 0], kind="stable")
         self._index = order  # canopy leaf index of each sorted entry
         self._centre = pos[order]
-        self._axes = _quat_to_mat(quat[order])  # columns: along the leaf, across its width, through its blade
+        # columns: along the leaf, across its width, through its blade (quaternions are MuJoCo's w, x, y, z)
+        self._axes = Rotation.from_quat(quat[order], scalar_first=True).as_matrix()
         self._half_length = c.length[order] / 2
         self._half_width = c.width[order]
         self._drag = c.drag[order]
@@ -142,7 +134,8 @@ class LensLeaves:
         right, up, back = rot[:, 0], rot[:, 1], rot[:, 2]
         axis = self._axes[self.leaf][:, 0]
         d = np.array([axis @ right, axis @ up])
-        d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0.3 else np.array([1.0, 0.0])
+        norm = float(np.linalg.norm(d))
+        d = d / norm if norm > 0.3 else np.array([1.0, 0.0])
         e = np.array([-d[1], d[0]])  # across the leaf, in the image plane
         half_h = LENS_DISTANCE * math.tan(math.radians(fovy_deg) / 2)
         half_w = half_h * aspect

@@ -214,13 +214,12 @@ def test_probe_termination_scores_the_agent_head_and_a_fresh_one(tmp_path):
                 cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "collisions; held out:" in proc.stdout
-    assert "agent_head  p > 0.5: recall" in proc.stdout and "fresh_head  p > 0.5: recall" in proc.stdout
     record = json.loads(out.read_text())
     assert f"held out: {record['held_out']['transitions']} transitions" in proc.stdout
-    for head in ("agent_head", "fresh_head"):
+    for head in ("agent_head", "latent_next/uniform"):
         s = record[head]
         assert s["fp_budget"] == 0.05 and 0.0 <= s["auc"] <= 1.0
-        assert f"{head:<11} p > 0.5: recall {s['recall']:.2f}" in proc.stdout
+        assert f"{head:<26} p > 0.5: recall {s['recall']:.2f}" in proc.stdout
         assert f"recall {s['recall_at_fp_budget']:.2f} (p > {s['threshold_at_fp_budget']:.3g})" in proc.stdout
     assert record["provenance"]["config"]["perception"] == "analytic"
 

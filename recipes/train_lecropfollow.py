@@ -40,18 +40,20 @@ def _common(cfg: DictConfig) -> list[str]:
     return [f"seed={cfg.seed}", f"out={cfg.out}", f"threads={cfg.threads}", *cfg.get("overrides", [])]
 
 
-def _finetune(cfg: DictConfig, resume_buffer: bool = False) -> list[str]:
-    """Phase 2's overrides: resumed from the run's checkpoint; with phase 1's, without the buffer it may hold."""
-    return [*cfg.finetune, f"resume={Path(cfg.out) / 'checkpoint.pt'}", f"resume_buffer={str(resume_buffer).lower()}"]
+def _finetune(cfg: DictConfig, pretrain_steps: int, resume_buffer: bool = False) -> list[str]:
+    """Phase 2's overrides: resumed from the run's checkpoint; with phase 1's, without the buffer it may hold.
+    Its keep_best window is the whole phase (every evaluation after phase 1), however often it was resumed."""
+    return [*cfg.finetune, f"resume={Path(cfg.out) / 'checkpoint.pt'}", f"resume_buffer={str(resume_buffer).lower()}",
+            f"keep_best_since={pretrain_steps}"]
 
 
 def train_lecropfollow(cfg: DictConfig) -> dict:
     common = _common(cfg)
     t0 = time.time()
     ckpt = Path(cfg.out) / "checkpoint.pt"
+    pretrain_steps = int(_phase(common + list(cfg.pretrain))["steps"])
     if cfg.get("resume"):  # go on from the run's checkpoint, in whichever phase it was taken
-        plan = resume_plan(ckpt, int(_phase(common + list(cfg.pretrain))["steps"]),
-                           int(_phase(common + list(cfg.finetune))["steps"]))
+        plan = resume_plan(ckpt, pretrain_steps, int(_phase(common + list(cfg.finetune))["steps"]))
         todo = [k for k in ("phase1", "phase2") if plan[k] is not None]
         print(f"train_lecropfollow: resume=true, {ckpt} at agent step {plan['at']}: running {todo or 'nothing'}")
     else:
@@ -69,7 +71,7 @@ def train_lecropfollow(cfg: DictConfig) -> dict:
     elif cfg.get("carry_buffer", False) and plan["phase2"] is not None:
         plan["phase2"]["resume_buffer"] = True  # phase 1 ended before: its buffer is in its checkpoint, if saved
     if plan["phase2"] is not None:
-        summary = train_agent(_phase(common + _finetune(cfg, plan["phase2"]["resume_buffer"])), buffer=carried)
+        summary = train_agent(_phase(common + _finetune(cfg, pretrain_steps, plan["phase2"]["resume_buffer"])), buffer=carried)
     else:
         summary = {"evals": torch.load(ckpt, weights_only=False, mmap=True)["extra"].get("evals", [])}
     out = {"wall_s": round(time.time() - t0, 1), "evals": summary["evals"], "out": cfg.out}

@@ -13,7 +13,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
-from lecrop_torchrl.training import TrainingDiverged, episode_returns, train_agent
+from lecrop_torchrl.training import AgentTraining, TrainingDiverged, episode_returns, train_agent
 from lecrop_torchrl.training.envs import eval_env_factory
 from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
 from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint
@@ -455,3 +455,43 @@ def test_the_resume_plan_of_a_two_phase_run(tmp_path):
     write(50, 200)
     with pytest.raises(ValueError, match="checkpoint.pt: its phase runs to 200"):
         resume_plan(ck, 100, 300)
+
+
+def _scripted_evaluations(monkeypatch, returns):
+    """Evaluations that return the next of ``returns`` (one episode each), in order."""
+    left = list(returns)
+    monkeypatch.setattr(AgentTraining, "_evaluate", lambda self: {
+        "returns": [left.pop(0)], "lengths": [1.0], "terminated": [0.0],
+        "q_return_corr": 0.0, "term_recall": float("nan"), "term_false_pos": 0.0})
+
+
+def test_a_resumed_phase_keeps_the_best_evaluation_from_before_the_interruption(tmp_path, monkeypatch):
+    # evaluations at 40, 80 (the best, 9.0), 120; the checkpoint at 120 precedes its evaluation, which the resumed
+    # run re-does (3.0) before 160 scores 4.0
+    _scripted_evaluations(monkeypatch, [5.0, 9.0, 3.0, 3.0, 4.0])
+    kw = dict(steps=160, eval_every=40, checkpoint_every=40, keep_best=True)
+    first = train_agent(config(tmp_path, **{**kw, "steps": 120}), make_env=toy_factory())
+    ck = Path(first["checkpoint"])
+    ckpt = torch.load(ck, weights_only=False)
+    assert ckpt["extra"]["keep_best_since"] == 0
+    ckpt["extra"]["config"]["steps"] = 160  # as if the run had been killed at 120 on its way to 160
+    torch.save(ckpt, ck)
+    best = Path(first["out"]) / "best.pt"
+    assert torch.load(best, weights_only=False)["counters"]["agent_step"] == 80
+    train_agent(config(tmp_path, **kw, resume=str(ck)), make_env=toy_factory())
+    assert torch.load(best, weights_only=False)["counters"]["agent_step"] == 80  # 4.0 at 160 does not beat 9.0
+
+
+def test_a_new_phase_or_an_explicit_window_selects_only_its_own_evaluations(tmp_path, monkeypatch):
+    # phase 1 to 80 (evaluations 9.0, 8.0), then a new phase to 160 from its checkpoint (taken before the 80
+    # evaluation, which the new phase re-does outside its window): its 2.0 at 120 is its best
+    _scripted_evaluations(monkeypatch, [9.0, 8.0, 8.0, 2.0, 1.0, 7.0, 6.9, 6.5, 6.0, 5.0])
+    first = train_agent(config(tmp_path / "a", steps=80, eval_every=40, checkpoint_every=40, keep_best=True),
+                        make_env=toy_factory())
+    kw = dict(steps=160, eval_every=40, checkpoint_every=40, keep_best=True)
+    train_agent(config(tmp_path / "a", **kw, resume=first["checkpoint"]), make_env=toy_factory())
+    assert torch.load(Path(first["out"]) / "best.pt", weights_only=False)["counters"]["agent_step"] == 120
+    # keep_best_since=0: phase 1's 7.0 at 40 (no best.pt of its own) stands against the new phase's 6.5, 6.0, 5.0
+    run = train_agent(config(tmp_path / "b", steps=80, eval_every=40, checkpoint_every=40), make_env=toy_factory())
+    train_agent(config(tmp_path / "b", **kw, resume=run["checkpoint"], keep_best_since=0), make_env=toy_factory())
+    assert not (Path(run["out"]) / "best.pt").exists()

@@ -260,8 +260,29 @@ class AgentTraining:
         self.eval_env: EnvBase | None = None
         self.prior_wall_s = float(self.payload["extra"].get("wall_s", 0.0)) if self.payload is not None else 0.0
         self.t0 = time.time()
-        self.started_at = self.counters["agent_step"]  # keep_best: only weights this invocation trained
+        self.started_at = self.counters["agent_step"]  # this invocation's first step (its steps/s)
+        self.best_since = self._best_since()
         self.bar = None
+
+    def _best_since(self) -> int:
+        """keep_best's window: evaluations after this env step compete for ``best.pt``.
+
+        ``cfg.keep_best_since`` when given (``train_lecropfollow.py`` sets phase 2's to phase 1's length); else
+        the window of the checkpoint this run resumes, when it was taken in the same phase (the same ``steps``),
+        so that a resumed phase keeps the best of its evaluations before the interruption; else (a new phase,
+        or a run from nothing) this invocation's first step: only weights it trained.
+        """
+        if self.cfg.get("keep_best_since") is not None:
+            return int(self.cfg["keep_best_since"])
+        extra = self.payload["extra"] if self.payload is not None else {}
+        same_phase = int(extra.get("config", {}).get("steps", -1)) == int(self.cfg["steps"])
+        if same_phase and extra.get("keep_best_since") is not None:
+            return int(extra["keep_best_since"])
+        if same_phase and self.cfg.get("keep_best", False):
+            print(f"train_agent: {self.cfg['resume']} does not say where its keep_best window began: only this "
+                  "run's evaluations compete for best.pt (set keep_best_since to the phase's first step)",
+                  file=sys.stderr)
+        return int(self.counters["agent_step"])
 
     def _restore(self) -> None:
         cfg, payload = self.cfg, self.payload
@@ -306,7 +327,7 @@ class AgentTraining:
         # a Ray worker's env generators stay in the worker: its resume starts fresh episodes
         at_boundary = not self.writer.in_progress and self.collector_cfg["kind"] == "sync"
         extra: dict[str, Any] = {"evals": self.evals, "train_episodes": self.train_episodes, "config": self.cfg,
-                                 "wall_s": self._wall_s(),
+                                 "wall_s": self._wall_s(), "keep_best_since": self.best_since,
                                  "env_rng": self.rng_snapshot.before_reset if at_boundary else None}
         if self.cfg.get("save_buffer", True):
             extra["buffer"] = buffer_state(self.buffer)  # the written transitions only (not the capacity)
@@ -379,7 +400,7 @@ class AgentTraining:
         plot_training_curves(self.evals, self.out / "curves.png", title=str(self.out.name))
         for k in ("return_mean", "length_mean", "terminated", "q_return_corr", "term_recall"):
             self.logger.log_scalar("eval/return" if k == "return_mean" else f"eval/{k}", row[k], step=step)
-        fresh = [e["return_mean"] for e in self.evals if e["step"] > self.started_at]
+        fresh = [e["return_mean"] for e in self.evals if e["step"] > self.best_since]
         if self.cfg.get("keep_best", False) and fresh and row["return_mean"] >= max(fresh):
             # model selection on the training world's own evaluation, or on the validation world that
             # eval_overrides makes of it (never on a test scenario)

@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     with initialize_config_dir(config_dir=str(CONFIG), version_base="1.3"):
         cfg = compose("train_lecropfollow", overrides=args)
     if dry:
-        phases = {"pretrain": _phase(_common(cfg) + list(cfg.pretrain)),
-                  "finetune": _phase(_common(cfg) + _finetune(cfg))}
+        pretrain = _phase(_common(cfg) + list(cfg.pretrain))
+        phases = {"pretrain": pretrain, "finetune": _phase(_common(cfg) + _finetune(cfg, int(pretrain["steps"])))}
         print(OmegaConf.to_yaml({"train_lecropfollow": OmegaConf.to_container(cfg, resolve=True), **phases}))
         return
     train_lecropfollow(cfg)

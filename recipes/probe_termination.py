@@ -26,7 +26,7 @@ from lecrop_torchrl.envs import make_env
 from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.paths import AGENT_CHECKPOINT
 from lecrop_torchrl.provenance import provenance
-from lecrop_torchrl.training.termination_probe import buffer_transitions, collect, probe_heads
+from lecrop_torchrl.training.termination_probe import buffer_transitions, collect, held_out, probe_heads
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint, read_checkpoint
 
 
@@ -52,9 +52,9 @@ def probe(cfg: DictConfig) -> dict[str, dict[str, float]]:
                       pos_weight=float(cfg.pos_weight), fp_budget=float(cfg.fp_budget),
                       weight_decay=float(cfg.weight_decay), seed=int(cfg.seed))
     ended, episode = data["ended"], data["episode"]
-    test = np.isin(episode, np.unique(episode)[::3])
+    test = held_out(episode)  # the split probe_heads scored
     counts = {"transitions": len(ended), "episodes": int(len(np.unique(episode))), "collisions": int(ended.sum()),
-              "held_out": {"transitions": int(test.sum()), "collisions": int(ended[torch.from_numpy(test)].sum())}}
+              "held_out": {"transitions": int(test.sum()), "collisions": int(ended[test].sum())}}
     print(f"source={cfg.source}: {counts['transitions']} transitions, {counts['episodes']} episodes, "
           f"{counts['collisions']} collisions; held out: {counts['held_out']['transitions']} transitions, "
           f"{counts['held_out']['collisions']} collisions")

@@ -16,8 +16,8 @@ eval_overrides: {}          # crop_row: scenario fields of the evaluation (and k
 checkpoint_every: 2000      # env steps; ${out}/checkpoint.pt is written atomically at the first episode end
                             # after every checkpoint_every steps (and at the last step): resumes exactly
 keep_best: false            # also write ${out}/best.pt at each eval that ties or beats the best so far of its window
-keep_best_since: null       # keep_best's window: evaluations after this env step (null: a resumed phase's own, else this run's start)
-                            # (evals of steps it trained itself: a resumed run never re-selects the resumed weights)
+keep_best_since: null       # keep_best's window: evaluations after this env step (null: a resumed phase's own, else
+                            # this run's start: a new phase never re-selects the weights it started from)
 save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
 buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
 buffer_dtype: float32       # float32 | float16 | bfloat16: the observations' dtype in the buffer (and its checkpoint);

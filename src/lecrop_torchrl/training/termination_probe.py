@@ -30,7 +30,7 @@ from torchrl.envs.utils import step_mdp
 from lecrop_torchrl.training.metrics import termination_scores
 from lecrop_torchrl.world_model.layers import make_mlp
 
-__all__ = ["Transitions", "buffer_transitions", "collect", "fit_head", "probe_heads"]
+__all__ = ["Transitions", "buffer_transitions", "collect", "fit_head", "held_out", "probe_heads"]
 
 #: the inputs a fresh head can be fitted on (see the module's docstring)
 INPUTS = ("latent_next", "latent_action", "observation")
@@ -85,6 +85,11 @@ def buffer_transitions(payload: dict[str, Any], *, where: str = "checkpoint") ->
                        ended=td["next", "terminated"].reshape(-1, 1).float(), episode=episode)
 
 
+def held_out(episode: np.ndarray, every: int = 3) -> torch.Tensor:
+    """The held-out transitions [N] (bool): those of every ``every``-th episode."""
+    return torch.from_numpy(np.isin(episode, np.unique(episode)[::every]))
+
+
 def fit_head(x: torch.Tensor, y: torch.Tensor, *, hidden: list[int], lr: float, updates: int, batch_size: int,
              pos_weight: float, sampling: str, weight_decay: float = 0.0, seed: int = 0) -> nn.Module:
     """A TD-MPC2 MLP ``x -> logit`` fitted with ``BCE(pos_weight)``; ``sampling="balanced"``: every batch is half
@@ -128,7 +133,7 @@ def probe_heads(agent, data: Transitions, *, inputs: list[str], samplings: list[
         own = agent.termination.module(z_next)
     features = {"latent_next": z_next, "latent_action": torch.cat([z, act], -1),
                 "observation": torch.cat([obs, act], -1)}
-    test = torch.from_numpy(np.isin(episode, np.unique(episode)[::test_every]))
+    test = held_out(episode, test_every)
     cfg = agent.cfg
     hidden = [cfg.mlp_dim] * (cfg.mlp_depth - 1)
     out = {"agent_head": termination_scores(torch.sigmoid(own[test]), ended[test], fp_budget)}

@@ -61,6 +61,12 @@ def row_drift(s: Scenario) -> RowDrift:
                       int(s.seed))
 
 
+def smooth_wander(amplitude: float, wavelength: float, length: float, seed: int) -> RowDrift:
+    """A wander of the rows' kind (three sines about ``wavelength``, largest excursion ``amplitude`` over
+    ``length``) for anything else that meanders along the field, drawn from ``seed``."""
+    return _row_drift(amplitude, wavelength, length, seed)
+
+
 @functools.lru_cache(maxsize=32)
 def _row_drift(amplitude: float, wavelength: float, length: float, seed: int) -> RowDrift:
     if amplitude == 0.0:

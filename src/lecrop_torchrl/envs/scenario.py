@@ -21,8 +21,13 @@ Field realism (all optional; absent, each keeps the plain world of regular rows,
   (1-20): mean run length in plants of missing plants (``missing_plant_prob`` stays the overall share).
 * ``ground_cover``: ``weeds_per_m2`` (0-20) of ``weed_height`` [min, max] m and ``residue_per_m2`` (0-20)
   pieces of crop residue in the lanes: clutter for the camera and the LiDAR, no obstacle to the wheels.
-* ``terrain`` also takes ``furrow_depth`` (0-0.1 m: rows on ridges, lanes in furrows) and ``rut_depth``
-  (0-0.08 m: two wheel ruts along each lane).
+* ``terrain`` also takes ``furrow_depth`` (0-0.1 m: rows on ridges, lanes in furrows), ``rut_depth``
+  (0-0.08 m: two wheel ruts along each lane, at the robot's track, so they take both wheels at once) and a tractor's
+  tyre track along each lane: ``track_depth`` (0-0.1 m; 0: none), ``track_width`` (0.2-0.8 m at half depth),
+  ``track_offset`` (0-0.35 m: its centre from the lane centre line, towards the lane's left or right row, drawn per
+  lane), ``track_wander`` (0-0.2 m) over ``track_wavelength`` (2-500 m): how it meanders about that. A track
+  beside the lane centre takes one of the robot's wheels (track 0.26 m) and not the other, so the robot rolls
+  while it drives along it, and the camera with it.
 * ``light``: ``ambient``, ``diffuse`` (the headlight, 0-1), ``sun`` (directional, 0-1.5) from
   ``sun_elevation_deg`` / ``sun_azimuth_deg``; ``flecks_per_m2`` (0-10): sun flecks through the canopy, bright
   patches on the ground the camera sees (not matter: the LiDAR does not); ``gap_sun_per_m2`` (0-40): sunlit
@@ -377,7 +382,10 @@ class _Validator:
 
     def check_terrain(self, field, value):
         return self.numbers(field, value, {"roughness": (0.0, 0.0, 0.05), "bump_height": (0.0, 0.0, 0.1),
-                                           "furrow_depth": (0.0, 0.0, 0.1), "rut_depth": (0.0, 0.0, 0.08)})
+                                           "furrow_depth": (0.0, 0.0, 0.1), "rut_depth": (0.0, 0.0, 0.08),
+                                           "track_depth": (0.0, 0.0, 0.1), "track_width": (0.3, 0.2, 0.8),
+                                           "track_offset": (0.2, 0.0, 0.35), "track_wander": (0.0, 0.0, 0.2),
+                                           "track_wavelength": (20.0, 2.0, 500.0)})
 
     def check_canopy(self, field, value):
         value = self.mapping(field, value, {"closure": 0.0, "leaves_per_plant": 3, "height": [0.3, 1.4],

@@ -6,17 +6,20 @@ camera draws only the ground it can see; :class:`~lecrop_torchrl.envs.streaming.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import math
 
 import numpy as np
 
-from lecrop_torchrl.envs.rows import STRAIGHT, RowDrift, row_drift
+from lecrop_torchrl.envs.rows import STRAIGHT, RowDrift, row_drift, smooth_wander
 from lecrop_torchrl.envs.scenario import Scenario
 
 TERRAIN_TILE = 25  # height-map cells per side of a render tile (2.5 m)
 FAR_TILE_CELLS = 5  # cells per side of a tile's far version (50 cm cells), drawn beyond FAR_TILE_DISTANCE
 FAR_TILE_DISTANCE = 6.0  # m from the camera; there a 50 cm cell spans about a pixel row of the 224x320 frame
 RUT_HALF_TRACK, RUT_WIDTH = 0.13, 0.05  # m: ruts under the wheels (track 0.26 m), Gaussian sigma (resolvable on the 10 cm map)
+FWHM_PER_SIGMA = 2.0 * math.sqrt(2.0 * math.log(2.0))  # a Gaussian's full width at half depth, in sigmas
 TERRAIN_RESOLUTION = 0.1  # m per height-map cell
 TERRAIN_MARGIN = 5.0  # m of ground beyond the rows on each side
 
@@ -32,11 +35,53 @@ def terrain_heights(s: Scenario) -> np.ndarray:
 
     Roughness and bumps, and where asked furrows (the rows on ridges, a lane's centre ``furrow_depth`` lower) and
     two wheel ruts along each lane (``rut_depth`` deep, Gaussian sigma 5 cm, at the robot's track), both following the rows'
-    drift. Computed once per terrain and cached; the array returned is read-only.
+    drift, and where asked one tractor tyre track per lane (:func:`tyre_tracks`). Computed once per terrain and
+    cached; the array returned is read-only.
     """
     t = s.terrain
     return _terrain_heights(terrain_extent(s), float(t["roughness"]), float(t["bump_height"]), int(s.seed),
-                            float(t["furrow_depth"]), float(t["rut_depth"]), float(s.row_spacing), row_drift(s))
+                            float(t["furrow_depth"]), float(t["rut_depth"]), float(s.row_spacing), row_drift(s),
+                            tyre_tracks(s))
+
+
+@dataclasses.dataclass(frozen=True)
+class TyreTracks:
+    """One tractor tyre track per lane: a Gaussian trough ``depth`` deep and ``width`` wide at half depth, its centre
+    ``offset`` from the lane's centre line towards the row on the side drawn for that lane, wandering about that by
+    ``wander`` (a lane's own :class:`RowDrift`). Unlike the ruts at the robot's track, a track beside the lane centre
+    takes one wheel and not the other, and so rolls the robot as long as it drives along it."""
+
+    depth: float = 0.0
+    width: float = 0.3
+    offset: float = 0.2
+    sides: tuple[float, ...] = ()  # per lane index from the map's first lane: +1 left of the centre line, -1 right
+    wanders: tuple[RowDrift, ...] = ()
+    first_lane: int = 0
+
+    def centre(self, lane: int, x) -> np.ndarray:
+        """The track's lateral position (m) in lane ``lane`` (from the lane centre line, + left) at world ``x``."""
+        k = lane - self.first_lane
+        return self.sides[k] * self.offset + self.wanders[k].offset(x)
+
+
+NO_TRACKS = TyreTracks()
+
+
+def tyre_tracks(s: Scenario) -> TyreTracks:
+    """The scenario's tyre tracks (fixed per scenario seed, drawn apart from everything else so that a field without
+    them keeps its terrain): every lane of the map has one, on a side drawn per lane."""
+    t = s.terrain
+    depth = float(t["track_depth"])
+    if depth == 0.0:
+        return NO_TRACKS
+    _, _, y0, y1 = terrain_extent(s)
+    first, last = math.floor(y0 / s.row_spacing) - 1, math.ceil(y1 / s.row_spacing) + 1
+    rng = np.random.default_rng(int(s.seed) + 15485863)
+    sides = tuple(float(v) for v in rng.choice((-1.0, 1.0), last - first + 1))
+    seeds = rng.integers(0, 2**31 - 1, last - first + 1)
+    wanders = tuple(smooth_wander(float(t["track_wander"]), float(t["track_wavelength"]), float(s.row_length), int(k))
+                    for k in seeds)
+    return TyreTracks(depth, float(t["track_width"]), float(t["track_offset"]), sides, wanders, first)
 
 
 def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float], x, y) -> np.ndarray:
@@ -60,7 +105,7 @@ def ground_height(heights: np.ndarray, extent: tuple[float, float, float, float]
 @functools.lru_cache(maxsize=8)
 def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bump: float, seed: int,
                      furrow: float = 0.0, rut: float = 0.0, spacing: float = 0.75,
-                     drift: RowDrift = STRAIGHT) -> np.ndarray:
+                     drift: RowDrift = STRAIGHT, tracks: TyreTracks = NO_TRACKS) -> np.ndarray:
     x0, x1, y0, y1 = extent
     nx = int(round((x1 - x0) / TERRAIN_RESOLUTION)) + 1
     ny = int(round((y1 - y0) / TERRAIN_RESOLUTION)) + 1
@@ -89,6 +134,13 @@ def _terrain_heights(extent: tuple[float, float, float, float], rough: float, bu
             from_centre = (across - np.floor(across) - 0.5) * spacing  # m from the nearest lane centre
             for side in (-1.0, 1.0):
                 h -= rut * np.exp(-0.5 * ((from_centre - side * RUT_HALF_TRACK) / RUT_WIDTH) ** 2)
+    if tracks.depth > 0:
+        xs, ys = np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
+        sigma = tracks.width / FWHM_PER_SIGMA
+        for k in range(len(tracks.sides)):
+            lane = tracks.first_lane + k
+            centre = (lane + 0.5) * spacing + drift.offset(xs) + tracks.centre(lane, xs)  # [nx]
+            h -= tracks.depth * np.exp(-0.5 * ((ys[:, None] - centre[None, :]) / sigma) ** 2)
     h = h - h.min()
     h.flags.writeable = False  # shared by every caller of the cache
     return h

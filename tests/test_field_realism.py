@@ -18,7 +18,8 @@ from torchrl.envs.utils import step_mdp
 from lecrop_torchrl.envs import ScenarioError, load_scenario, make_env
 from lecrop_torchrl.envs.exposure import AutoExposure
 from lecrop_torchrl.envs.field import _clustered_keep, generate_field
-from lecrop_torchrl.envs.terrain import RUT_HALF_TRACK, RUT_WIDTH, terrain_extent, terrain_heights
+from lecrop_torchrl.envs.terrain import (FWHM_PER_SIGMA, RUT_HALF_TRACK, RUT_WIDTH, ground_height, terrain_extent,
+                                        terrain_heights, tyre_tracks)
 from lecrop_torchrl.perception.analytic import spatial_entropy
 from lecrop_torchrl.robot import ROBOT
 
@@ -47,6 +48,8 @@ REALISM = {
     ("ground_cover", {"weed_height": [0.0, 0.2]}, "ground_cover.weed_height"),
     ("terrain", {"furrow_depth": 0.3}, "terrain.furrow_depth"),
     ("terrain", {"rut_depth": -0.01}, "terrain.rut_depth"),
+    ("terrain", {"track_width": 0.1}, "terrain.track_width"),
+    ("terrain", {"track_offset": 0.5}, "terrain.track_offset"),
     ("light", {"exposure_target": 1.0}, "light.exposure_target"),
     ("light", {"sun_elevation_deg": 0.0}, "light.sun_elevation_deg"),
     ("light", {"fog": 0.3}, "light.fog"),
@@ -214,6 +217,53 @@ def test_furrows_and_ruts_have_their_depths():
     for side in (-1, 1):
         expected -= 0.03 * np.exp(-0.5 * ((from_centre - side * RUT_HALF_TRACK) / RUT_WIDTH) ** 2)
     np.testing.assert_allclose(h, expected - expected.min(), atol=1e-12)
+
+
+TRACK = {"roughness": 0.0, "bump_height": 0.0, "track_depth": 0.05, "track_width": 0.3, "track_offset": 0.2}
+
+
+def test_tyre_tracks_lie_beside_each_lane_centre_at_their_depth():
+    """One Gaussian trough per lane, ``track_offset`` from the lane's centre line on the side drawn for that lane,
+    ``track_width`` wide at half depth; both sides occur; a field without a track keeps its terrain bit for bit."""
+    s = load_scenario(FIELD, terrain=TRACK)
+    tracks, h = tyre_tracks(s), terrain_heights(s)
+    x0, x1, y0, y1 = terrain_extent(s)
+    y = np.linspace(y0, y1, h.shape[0])
+    expected = np.zeros_like(y)
+    for k, side in enumerate(tracks.sides):
+        centre = (tracks.first_lane + k + 0.5) * s.row_spacing + side * 0.2
+        expected -= 0.05 * np.exp(-0.5 * ((y - centre) / (0.3 / FWHM_PER_SIGMA)) ** 2)
+    np.testing.assert_allclose(h, np.broadcast_to((expected - expected.min())[:, None], h.shape), atol=1e-12)
+    assert set(tracks.sides) == {-1.0, 1.0}
+    assert FWHM_PER_SIGMA == pytest.approx(2.35482, abs=1e-5)  # half depth at 1.1774 sigma either side
+    # Between the map's nodes (10 cm) the surface is bilinear: within a few millimetres of the trough's bottom.
+    lane = 2
+    c = (lane + 0.5) * s.row_spacing + tracks.centre(lane, 10.0)
+    assert float(ground_height(h, (x0, x1, y0, y1), 10.0, c)) == pytest.approx(h.max() - 0.05, abs=0.005)
+    plain = {k: v for k, v in TRACK.items() if not k.startswith("track")}
+    np.testing.assert_array_equal(terrain_heights(load_scenario(FIELD, terrain={**plain, "track_depth": 0.0,
+                                                                               "track_offset": 0.3})),
+                                  terrain_heights(load_scenario(FIELD, terrain=plain)))
+
+
+def test_a_tyre_track_under_one_wheel_rolls_the_robot():
+    """Standing in its lane with one wheel in the track, the body rolls by the angle whose tangent is the height
+    difference under its wheels over the track width (positive roll: the left side up)."""
+    s = load_scenario(FIELD, terrain=TRACK, row_length=8.0)
+    env = make_env(s, perception="none", seed=0)
+    td = env.reset()
+    zero = torch.zeros(env.action_spec.shape)
+    for _ in range(15):
+        td = step_mdp(env.step(td.set("action", zero)))
+    x, y, yaw = (float(v) for v in td["info", "pose"][:3])
+    h, ext = terrain_heights(s), terrain_extent(s)
+    half = ROBOT.track / 2
+    left = float(ground_height(h, ext, x - half * np.sin(yaw), y + half * np.cos(yaw)))
+    right = float(ground_height(h, ext, x + half * np.sin(yaw), y - half * np.cos(yaw)))
+    roll = float(td["info", "roll_pitch"][0])
+    assert abs(left - right) > 0.02  # one wheel in the track
+    assert np.degrees(roll) == pytest.approx(np.degrees(np.arctan2(left - right, ROBOT.track)), abs=1.5)
+    env.close()
 
 
 def test_missing_plants_come_in_runs_of_the_asked_length():

@@ -4,7 +4,8 @@ CROW and pick the level where they reproduce the paper's field figures.
     python recipes/calibrate_field.py                                  # the levels of recipes/config/calibrate_field.yaml
     python recipes/calibrate_field.py field_runs=3 gap_runs=4 row_length=25 out=outputs/calibration_screen   # a screen
 
-Each level is a set of scenario overrides applied to every task file; its runs are cached under
+Each level is a set of scenario overrides applied to every task file (``overrides``), and optionally to one
+protocol's task files only (``experiment_overrides: {field|harvested|gap: {...}}``); its runs are cached under
 ``<out>/runs/<level>/`` (an interrupted calibration resumes). Writes ``<out>/calibration.json`` (every figure,
 the bands, the chosen level, what made it), ``calibration.md`` / ``.csv`` (the table) and ``calibration.png``.
 The learned agent takes no part (:mod:`lecrop_torchrl.evaluation.field_calibration`).
@@ -78,8 +79,12 @@ def calibrate(cfg: DictConfig) -> dict:
     scores, t0 = {}, time.time()
     for level in levels:
         overrides = level.get("overrides") or {}
+        per_experiment = level.get("experiment_overrides") or {}
         try:
-            gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0][0], **overrides)  # also validates the level
+            # also validates the level
+            gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0][0], **{**overrides, **per_experiment.get("gap", {})})
+            for name in ("field", "harvested"):
+                load_scenario(ROOT / EXPERIMENTS[name][0][0], **{**overrides, **per_experiment.get(name, {})})
         except ValueError as err:
             raise SystemExit(f"calibrate_field: level {level['name']!r}: {err}") from err
         gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None
@@ -87,12 +92,14 @@ def calibrate(cfg: DictConfig) -> dict:
                           gap_runs=int(cfg.gap_runs), row_length=cfg.row_length, seed=int(cfg.seed),
                           perception=perception, max_steps=int(cfg.max_steps_per_run), backbone=cfg.backbone,
                           method_options={m: {**method_options.get(m, {}), **(level.get("method_options") or {}).get(m, {})}
-                                          for m in cfg.methods})
+                                          for m in cfg.methods},
+                          experiment_overrides=per_experiment)
         cache = out / "runs" / level["name"]
         cache.mkdir(parents=True, exist_ok=True)
         records = run_jobs(jobs, backend="serial" if int(cfg.workers) <= 1 else "process", workers=int(cfg.workers),
                            cache_dir=cache, commit=commit)
         scores[level["name"]] = {**score_level(records, gap=gap), "overrides": overrides, "runs": len(records),
+                                 **({"experiment_overrides": per_experiment} if per_experiment else {}),
                                  **({"method_options": level["method_options"]} if level.get("method_options") else {})}
         s = scores[level["name"]]
         print(f"{level['name']}: " + ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"

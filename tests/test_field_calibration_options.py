@@ -39,3 +39,19 @@ def test_crow_runs_name_the_fallback_so_a_changed_default_never_reuses_old_runs(
     assert "options" not in _job_key(off)  # the lane's rows only: the key of every run stored before the option
     assert _job_key(on)["options"] == [["outer_rows", True]]
     assert _job_key(plain) == (_job_key(on) if default else _job_key(off))
+
+
+def test_experiment_overrides_reach_their_protocol_only():
+    """A level's per-protocol fields reach that protocol's runs and no other; a field run's screen length still
+    wins; a misspelt protocol is named."""
+    from lecrop_torchrl.evaluation.field_calibration import level_jobs
+
+    thin = {"degraded": [{"row": "right", "missing_plant_prob": 0.9, "start": 6.1, "end": 14.8}]}
+    jobs = level_jobs({"lateral_jitter": 0.05}, root=str(ROOT), field_runs=1, gap_runs=2, methods=["cfpp"],
+                      row_length=25.0, experiment_overrides={"gap": thin, "field": {"row_length": 10.0}})
+    by = {e: [dict(j.overrides) for j in jobs if j.experiment == e] for e in ("field", "harvested", "gap")}
+    assert all(o["lateral_jitter"] == 0.05 for e in by for o in by[e])
+    assert all("degraded" in o for o in by["gap"]) and not any("degraded" in o for o in by["field"] + by["harvested"])
+    assert [o["row_length"] for o in by["field"] + by["harvested"]] == [25.0, 25.0]
+    with pytest.raises(ValueError, match="gaps"):
+        level_jobs({}, root=str(ROOT), experiment_overrides={"gaps": thin})

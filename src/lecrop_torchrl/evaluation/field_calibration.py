@@ -50,21 +50,32 @@ TARGETS: dict[str, Band] = {
 def level_jobs(overrides: dict[str, Any], *, root: str, methods: Iterable[str] = ("cfpp", "crow"),
                field_runs: int = 12, gap_runs: int = 15, row_length: float | None = None, seed: int = 0,
                perception: dict[str, str | None] | None = None, max_steps: int = 20000,
-               backbone: str | None = None, method_options: dict[str, dict[str, Any]] | None = None) -> list[Job]:
+               backbone: str | None = None, method_options: dict[str, dict[str, Any]] | None = None,
+               experiment_overrides: dict[str, dict[str, Any]] | None = None) -> list[Job]:
     """The runs of one level: the flowering and harvested fields (``row_length`` short rows for a screen, or the
     task files' own) and the pooled gap, for each method (``perception``: per-method override, e.g. analytic;
-    ``method_options``: per-method options of its policy, e.g. ``{"crow": {"outer_rows": True}}``)."""
-    field_overrides = {**overrides, **({"row_length": float(row_length)} if row_length else {})}
+    ``method_options``: per-method options of its policy, e.g. ``{"crow": {"outer_rows": True}}``).
+
+    ``experiment_overrides`` (``{"field" | "harvested" | "gap": {...}}``) replace scenario fields over the level's
+    own for one protocol's task files only: a real farm's gap row and its full rows are different rows, and the
+    calibrated values become the defaults of each task file apart (for example a thinned opposite row over the gap,
+    which the field rows must not get)."""
+    extra = dict(experiment_overrides or {})
+    unknown = sorted(set(extra) - {"field", "harvested", "gap"})
+    if unknown:
+        raise ValueError(f"experiment_overrides: unknown protocol(s) {unknown}; use field, harvested or gap")
+    short = {"row_length": float(row_length)} if row_length else {}
     jobs: list[Job] = []
     for method in methods:
         p = (perception or {}).get(method)
         kw = dict(root=root, seed=seed, methods=[method], perception=p, max_steps=max_steps, backbone=backbone,
                   method_options=method_options)
         if field_runs:
-            jobs += jobs_for("field", runs=field_runs, overrides=field_overrides, **kw)
-            jobs += jobs_for("harvested", runs=field_runs, overrides=field_overrides, **kw)
+            for experiment in ("field", "harvested"):
+                jobs += jobs_for(experiment, runs=field_runs, overrides={**overrides, **extra.get(experiment, {}), **short},
+                                 **kw)
         if gap_runs:
-            jobs += jobs_for("gap", runs=gap_runs, overrides=overrides, **kw)
+            jobs += jobs_for("gap", runs=gap_runs, overrides={**overrides, **extra.get("gap", {})}, **kw)
     return jobs
 
 

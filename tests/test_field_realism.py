@@ -18,8 +18,15 @@ from torchrl.envs.utils import step_mdp
 from lecrop_torchrl.envs import ScenarioError, load_scenario, make_env
 from lecrop_torchrl.envs.exposure import AutoExposure
 from lecrop_torchrl.envs.field import _clustered_keep, generate_field
-from lecrop_torchrl.envs.terrain import (FWHM_PER_SIGMA, RUT_HALF_TRACK, RUT_WIDTH, ground_height, terrain_extent,
-                                        terrain_heights, tyre_tracks)
+from lecrop_torchrl.envs.terrain import (
+    FWHM_PER_SIGMA,
+    RUT_HALF_TRACK,
+    RUT_WIDTH,
+    ground_height,
+    terrain_extent,
+    terrain_heights,
+    tyre_tracks,
+)
 from lecrop_torchrl.perception.analytic import spatial_entropy
 from lecrop_torchrl.robot import ROBOT
 

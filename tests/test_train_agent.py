@@ -112,6 +112,23 @@ class Killed(Exception):
     """Stands in for SIGKILL: the run stops in the middle of an iteration, writing nothing more."""
 
 
+def _run_killed_at(monkeypatch, cfg, step):
+    """Train ``cfg`` on the toy env and die at ``step``'s update, as a SIGKILL would."""
+    from lecrop_torchrl.training import AgentTraining
+
+    original = AgentTraining.update
+
+    def update_then_die(self, s):
+        if s == step:
+            raise Killed
+        original(self, s)
+
+    monkeypatch.setattr(AgentTraining, "update", update_then_die)
+    with pytest.raises(Killed):
+        train_agent(cfg, make_env=toy_factory())
+    monkeypatch.setattr(AgentTraining, "update", original)
+
+
 def _state(path):
     """A checkpoint's weights, optimisers, counters, RNGs and buffer (the storage's written rows only: the
     rest of a lazily allocated storage is uninitialised memory)."""
@@ -153,17 +170,7 @@ def test_a_run_killed_mid_episode_resumes_and_ends_bit_identical_to_an_uninterru
     full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
 
     killed_cfg = config(tmp_path / "killed", **kw)
-    original = AgentTraining.update
-
-    def update_then_die(self, step):
-        if step == 230:
-            raise Killed
-        original(self, step)
-
-    monkeypatch.setattr(AgentTraining, "update", update_then_die)
-    with pytest.raises(Killed):
-        train_agent(killed_cfg, make_env=toy_factory())
-    monkeypatch.setattr(AgentTraining, "update", original)
+    _run_killed_at(monkeypatch, killed_cfg, 230)
     ckpt = Path(killed_cfg["out"]) / "checkpoint.pt"
     saved = torch.load(ckpt, weights_only=False)
     # due at 100 and 200, taken at the episode ends 120 and 200 (40-step episodes)
@@ -495,3 +502,47 @@ def test_a_new_phase_or_an_explicit_window_selects_only_its_own_evaluations(tmp_
     run = train_agent(config(tmp_path / "b", steps=80, eval_every=40, checkpoint_every=40), make_env=toy_factory())
     train_agent(config(tmp_path / "b", **kw, resume=run["checkpoint"], keep_best_since=0), make_env=toy_factory())
     assert not (Path(run["out"]) / "best.pt").exists()
+
+
+def test_a_checkpoint_without_its_buffer_remakes_it_from_the_episode_log_and_resumes_identically(tmp_path,
+                                                                                                  monkeypatch):
+    """save_buffer=replay: the checkpoint keeps each episode's env generator states and actions instead of the
+    transitions; a resume re-drives them into the buffer. Killed at step 230 and resumed, the run's updates,
+    evaluations, counters and final buffer equal the uninterrupted run's, bit for bit."""
+    from lecrop_torchrl.training import AgentTraining
+
+    kw = dict(steps=300, checkpoint_every=100, eval_every=110, eval_episodes=2, seed_drift=0.5,
+              buffer_dtype="float16")
+    full = train_agent(config(tmp_path / "full", **kw), make_env=toy_factory())
+    killed_cfg = config(tmp_path / "killed", **kw, save_buffer="replay")
+    _run_killed_at(monkeypatch, killed_cfg, 230)
+    ckpt = Path(killed_cfg["out"]) / "checkpoint.pt"
+    saved = torch.load(ckpt, weights_only=False)["extra"]
+    assert "buffer" not in saved and saved["buffer_meta"]["_storage"]["_len"] == 200
+    assert [len(e["actions"]) for e in saved["episode_log"]["episodes"]] == [40] * 5
+
+    resumed = AgentTraining(config(tmp_path / "killed", **kw, save_buffer="replay", resume=str(ckpt)),
+                            make_env=toy_factory()).run()
+    assert resumed["counters"] == full["counters"]
+    ref = [h for h in full["history"] if h["agent_step"] >= 200]
+    assert len(ref) == 101 and resumed["history"] == ref
+    assert [e["return_mean"] for e in resumed["evals"]] == [e["return_mean"] for e in full["evals"]]
+    a, b = full["buffer"], resumed["buffer"]
+    assert len(a) == len(b) == 280
+    _assert_equal(a.storage._storage[:280].to_dict(), b.storage._storage[:280].to_dict())
+
+
+def test_an_episode_log_replayed_in_another_env_is_refused_with_the_episode_named(tmp_path):
+    from lecrop_torchrl.training.episode_log import EpisodeLog, regenerate
+    from lecrop_torchrl.training.replay import EpisodeWriter, make_buffer
+
+    run = train_agent(config(tmp_path / "a", steps=90, save_buffer="replay"), make_env=toy_factory())
+    log = EpisodeLog()
+    log.load_state_dict(torch.load(run["checkpoint"], weights_only=False)["extra"]["episode_log"])
+    assert len(log.episodes) == 2
+    shorter = TransformedEnv(Toy1D(0, length=30), InitTracker())  # another world: episodes end sooner
+    with pytest.raises(ValueError, match="episode 0 re-driven ended at step 30 of the 40"):
+        regenerate(log, shorter, EpisodeWriter(make_buffer(1000, 3, 8)), where="ck.pt")
+    log.complete = False
+    with pytest.raises(ValueError, match="ck.pt: its episode log does not cover"):
+        regenerate(log, toy_factory()(0), EpisodeWriter(make_buffer(1000, 3, 8)), where="ck.pt")

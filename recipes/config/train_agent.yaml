@@ -18,7 +18,9 @@ checkpoint_every: 2000      # env steps; ${out}/checkpoint.pt is written atomica
 keep_best: false            # also write ${out}/best.pt at each eval that ties or beats the best so far of its window
 keep_best_since: null       # keep_best's window: evaluations after this env step (null: a resumed phase's own, else
                             # this run's start: a new phase never re-selects the weights it started from)
-save_buffer: true           # put the replay buffer in the checkpoint (needed for an exact resume)
+save_buffer: true           # true: the replay buffer in the checkpoint (an exact resume, on this machine); replay: only
+                            # each episode's env generator states and actions, re-driven into the buffer at resume
+                            # (MBs instead of GBs: a checkpoint that can travel with the weights); false: no buffer
 buffer_storage: memory      # memory | memmap (files under ${out}/buffer; for 13442-float observations)
 buffer_dtype: float32       # float32 | float16 | bfloat16: the observations' dtype in the buffer (and its checkpoint);
                             # float16 halves both (cast back to float32 when sampled)

@@ -42,6 +42,7 @@ from lecrop_torchrl.io import write_json_atomic
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.training.curves import plot_training_curves
 from lecrop_torchrl.training.envs import env_factory, eval_env_factory, make_eval_env
+from lecrop_torchrl.training.episode_log import EpisodeLog, regenerate
 from lecrop_torchrl.training.replay import EpisodeWriter, buffer_state, load_buffer_state, make_buffer
 from lecrop_torchrl.training.resume import EnvRngSnapshot, find_rngs, set_rng_states
 from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
@@ -242,6 +243,9 @@ class AgentTraining:
                                  dtype=str(cfg.get("buffer_dtype", "float32")), seed=self.seed)
         self.buffer = buffer
         self.writer = EpisodeWriter(buffer)
+        self.episode_log = EpisodeLog()  # what re-makes the buffer (save_buffer=replay)
+        if len(buffer) or self.collector_cfg["kind"] != "sync":
+            self.episode_log.complete = False  # transitions it never saw, or episodes stepped in Ray workers
         self.counters = {"agent_step": 0, "sim_step": 0, "updates": 0, "episodes": 0, "pretrained": 0}
         self.history: list[dict[str, float]] = []
         self.evals: list[dict[str, float]] = []
@@ -288,8 +292,14 @@ class AgentTraining:
         cfg, payload = self.cfg, self.payload
         load_checkpoint(cfg["resume"], self.agent, self.learner, restore_rng=False)
         self.counters.update(payload["counters"])
+        if "episode_log" in payload["extra"] and cfg.get("resume_buffer", True):
+            self.episode_log.load_state_dict(payload["extra"]["episode_log"])
         if "buffer" in payload["extra"] and cfg.get("resume_buffer", True):
             load_buffer_state(self.buffer, payload["extra"]["buffer"])
+        elif "buffer_meta" in payload["extra"] and cfg.get("resume_buffer", True):
+            self._remake_buffer(payload["extra"]["buffer_meta"])
+        if len(self.buffer) and "episode_log" not in payload["extra"]:
+            self.episode_log.complete = False  # a checkpoint from before episode logs
         elif "buffer" in payload["extra"] and not len(self.buffer):
             print(f"train_agent: resume_buffer=false: {cfg['resume']}'s replay buffer is left out, the run "
                   "begins with an empty one", file=sys.stderr)
@@ -305,6 +315,29 @@ class AgentTraining:
         if payload["extra"].get("env_rng") is None and self.counters["agent_step"] < self.total_steps:
             print(f"train_agent: {cfg['resume']} was taken inside an episode (the run's final checkpoint): "
                   "that episode is dropped and a fresh one starts", file=sys.stderr)
+
+    def _remake_buffer(self, meta: dict[str, Any]) -> None:
+        """Re-drive the checkpoint's episode log (``save_buffer=replay``) into the empty buffer, then put the
+        buffer's sampler and writer state back (:mod:`~lecrop_torchrl.training.episode_log`)."""
+        from tqdm import tqdm
+
+        where = f"checkpoint {self.cfg['resume']}"
+        if len(self.buffer):
+            raise ValueError(f"{where}: its buffer is to be re-made, but a buffer of {len(self.buffer)} transitions "
+                             "was handed in")
+        env = self.factory(self.seed)
+        bar = tqdm(total=self.episode_log.steps, desc="re-making the replay buffer", unit="step",
+                   disable=not bool(self.cfg.get("progress", True)), dynamic_ncols=True)
+        try:
+            regenerate(self.episode_log, env, self.writer, where=where, progress=bar.update)
+        finally:
+            bar.close()
+            env.close()
+        if len(self.buffer) != int(meta["_storage"]["_len"]):
+            raise ValueError(f"{where}: re-made {len(self.buffer)} transitions, the run had {meta['_storage']['_len']}")
+        state = self.buffer.state_dict()
+        state.update({k: v for k, v in meta.items() if k != "_storage"})
+        self.buffer.load_state_dict(state)
 
     def _restore_env_rng(self) -> None:
         """Put the env's generators where they were before the reset that began the checkpoint's next episode.
@@ -329,7 +362,18 @@ class AgentTraining:
         extra: dict[str, Any] = {"evals": self.evals, "train_episodes": self.train_episodes, "config": self.cfg,
                                  "wall_s": self._wall_s(), "keep_best_since": self.best_since,
                                  "env_rng": self.rng_snapshot.before_reset if at_boundary else None}
-        if self.cfg.get("save_buffer", True):
+        mode = self.cfg.get("save_buffer", True)
+        if self.episode_log.complete:
+            extra["episode_log"] = self.episode_log.state_dict()  # a few MB at most: always kept
+        if mode == "replay":
+            if not self.episode_log.complete:
+                raise ValueError("save_buffer=replay: the episode log does not cover this run's buffer (a buffer "
+                                 "handed in, a Ray collector, or a resume from inside an episode); use "
+                                 "save_buffer=true")
+            state = self.buffer.state_dict()
+            extra["buffer_meta"] = {**{k: v for k, v in state.items() if k != "_storage"},
+                                    "_storage": {"_len": len(self.buffer)}}  # the transitions: re-made at resume
+        elif mode:
             extra["buffer"] = buffer_state(self.buffer)  # the written transitions only (not the capacity)
         save_checkpoint(self.ckpt_path, self.agent, self.learner, counters=self.counters, extra=extra)
 
@@ -418,6 +462,7 @@ class AgentTraining:
             # the collector resets the env when it is built: with the env's generators as they were before the
             # uninterrupted run's reset of that episode
             self._restore_env_rng()
+            self.rng_snapshot.unclaimed.clear()  # the resets that begin episodes come from the collector on
             collector = self._make_collector()
         try:
             if self.payload is not None and counters["agent_step"]:
@@ -487,7 +532,15 @@ class AgentTraining:
             counters["agent_step"] += n
             counters["sim_step"] += self.repeat * n
             step = counters["agent_step"]
-            for episode in self.writer.add(data):
+            log = self.episode_log
+            if n == 1 and log.complete:
+                if not self.writer.in_progress:
+                    log.begin(self.rng_snapshot.claim())
+                log.step(data["action"])
+            ended = self.writer.add(data)
+            if n == 1 and log.complete and ended:
+                log.end()
+            for episode in ended:
                 counters["episodes"] += 1
                 self.train_episodes.append(episode)
                 self.logger.log_scalar("train/episode_return", episode["return"], step=step)

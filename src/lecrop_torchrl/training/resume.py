@@ -13,6 +13,7 @@ generators are found by walking the env's attributes: :func:`find_rngs`.
 
 from __future__ import annotations
 
+import collections
 import random
 from typing import Any
 
@@ -101,7 +102,15 @@ class EnvRngSnapshot(Transform):
         super().__init__(in_keys=[], out_keys=[])
         self.rngs = rngs
         self.before_reset: dict[str, Any] | None = None
+        #: the states before each reset not yet claimed by an episode (:meth:`claim`), oldest first: a collector
+        #: may reset after an episode's last step before or after handing that step out
+        self.unclaimed: collections.deque[dict[str, Any]] = collections.deque()
 
     def _reset_env_preprocess(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
         self.before_reset = get_rng_states(self.rngs)
+        self.unclaimed.append(self.before_reset)
         return tensordict
+
+    def claim(self) -> dict[str, Any] | None:
+        """The states before the oldest reset no episode has claimed yet (``None``: none left)."""
+        return self.unclaimed.popleft() if self.unclaimed else None

@@ -546,3 +546,27 @@ def test_an_episode_log_replayed_in_another_env_is_refused_with_the_episode_name
     log.complete = False
     with pytest.raises(ValueError, match="ck.pt: its episode log does not cover"):
         regenerate(log, toy_factory()(0), EpisodeWriter(make_buffer(1000, 3, 8)), where="ck.pt")
+
+
+@pytest.mark.parametrize("perception", ["analytic", "backbone"])
+def test_the_crop_row_buffer_remade_from_its_episode_log_is_the_collected_one(tmp_path, perception):
+    """On the crop-row env (randomised cylinder worlds, rendered and read by the backbone where asked), the
+    episodes re-driven from the log give the transitions the collector wrote, bit for bit, in the same order:
+    the env's generators and the logged actions fix everything the buffer holds."""
+    from lecrop_torchrl.training import AgentTraining
+    from lecrop_torchrl.training.episode_log import regenerate
+    from lecrop_torchrl.training.replay import EpisodeWriter, make_buffer
+
+    steps = 200 if perception == "analytic" else 150
+    cfg = config(tmp_path / perception, steps=steps, save_buffer="replay",
+                 env={"name": "crop_row", "scenario": "tasks/train_cylinders.yaml", "perception": perception,
+                      "action_repeat": 1, "overrides": {"row_length": 3.0}})
+    cfg["agent"].update(seed_steps=steps)  # random (drifting) actions only: no update, the env is what is tested
+    run = AgentTraining(cfg)
+    summary = run.run()
+    log = run.episode_log
+    assert log.complete and len(log.episodes) >= 2 and log.steps == len(summary["buffer"])
+    again = make_buffer(1000, 3, 8)
+    regenerate(log, run.factory(run.seed), EpisodeWriter(again))
+    n = len(summary["buffer"])
+    _assert_equal(summary["buffer"].storage._storage[:n].to_dict(), again.storage._storage[:n].to_dict())

@@ -108,7 +108,7 @@ def test_fields_of_other_row_spacings_move_the_row_keypoints():
     assert spacings.min() >= 0.6 and spacings.max() <= 0.95 and spacings.std() > 0.05
 
     def row_keypoints_u(spacing):
-        env = make_env(TASKS / "field_flowering.yaml", perception="none", max_steps=None, row_spacing=spacing)
+        env = make_env(TASKS / "field_flowering_clean.yaml", perception="none", max_steps=None, row_spacing=spacing)
         kp = env.reset(spawn_x=10.0)["info", "keypoints"].numpy()  # [VP, left, right] (u, v) in the image
         return kp[1, 0], kp[2, 0]
 

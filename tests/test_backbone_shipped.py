@@ -63,7 +63,7 @@ def test_shipped_weights_on_fresh_frames(stage):
 
 @pytest.mark.slow
 def test_backbone_env_left_channel_diffuse_in_the_gap():
-    env = make_env(TASKS / "gap_row.yaml", perception="backbone")
+    env = make_env(TASKS / "gap_row_clean.yaml", perception="backbone")
     td = env.rollout(3)
     assert td["observation"].shape == (3, 13442)
     assert "pixels" not in td.keys()  # used for the heatmap, not returned unless asked

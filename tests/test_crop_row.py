@@ -31,7 +31,7 @@ def test_specs_shape_and_reward(name):
 
 
 def test_pixels_and_lidar_keys():
-    env = make_env(TASKS / "gap_row.yaml", pixels=True, lidar=True)
+    env = make_env(TASKS / "gap_row_clean.yaml", pixels=True, lidar=True)
     check_env_specs(env)
     td = env.reset()
     assert td["pixels"].shape == (224, 320, 3) and td["pixels"].dtype == torch.uint8
@@ -45,7 +45,7 @@ def test_cached_front_camera_renders_what_physics_render_does(spawn_x):
     """``render_front`` (cached camera, culled and far terrain tiles) gives ``Physics.render``'s pixels, at the
     row start and mid-row, where the tiles behind the robot are culled; the far tiles' 50 cm cells may move
     the ground's silhouette against the sky by a pixel here and there (8-17 of 71680 pixels in our runs)."""
-    env = make_env(TASKS / "field_flowering.yaml", pixels=True, perception="none")
+    env = make_env(TASKS / "field_flowering_clean.yaml", pixels=True, perception="none")
     td = env.reset(spawn_x=spawn_x) if spawn_x else env.reset()
     physics = env.base_env.physics
     for _ in range(3):  # the robot and the streamed plants move between frames
@@ -101,7 +101,7 @@ def test_collision_reward_is_gated_to_zero():
 def test_gap_flag_exactly_in_the_gap():
     from lecrop_torchrl.baselines.oracle import oracle_policy
 
-    env = make_env(TASKS / "gap_row.yaml", perception="none", max_steps=None)
+    env = make_env(TASKS / "gap_row_clean.yaml", perception="none", max_steps=None)
     policy = oracle_policy()
     td = env.reset()
     seen = []
@@ -121,7 +121,7 @@ def test_gap_flag_exactly_in_the_gap():
 
 def test_same_seed_same_rollout_different_seed_different_field():
     def rollout(seed):
-        env = make_env(TASKS / "field_flowering.yaml", seed=seed)
+        env = make_env(TASKS / "field_flowering_clean.yaml", seed=seed)
         torch.manual_seed(0)
         return env.rollout(20, break_when_any_done=False), env.base_env.task.field
 
@@ -183,7 +183,7 @@ def test_terrain_is_physical_robot_and_plants_stand_on_it():
     from lecrop_torchrl.envs.terrain import terrain_heights, terrain_tiles
     from lecrop_torchrl.robot import ROBOT
 
-    env = make_environment(TASKS / "field_flowering.yaml", seed=0)
+    env = make_environment(TASKS / "field_flowering_clean.yaml", seed=0)
     env.reset()
     physics, task = env.physics, env.task
     heights = terrain_heights(task.scenario)
@@ -281,7 +281,7 @@ def test_wheels_follow_unicycle_commands(command):
 
 
 def test_reverse_direction_frames():
-    env = make_env(TASKS / "gap_row.yaml", perception="none", direction=-1)
+    env = make_env(TASKS / "gap_row_clean.yaml", perception="none", direction=-1)
     td = env.reset()
     assert float(td["info", "x_along_row"]) == pytest.approx(0.3, abs=1e-3)
     assert float(td["info", "pose"][0]) == pytest.approx(22.0 - 0.3, abs=1e-3)
@@ -289,7 +289,7 @@ def test_reverse_direction_frames():
 
 
 def _make_gap_env():
-    return make_env(TASKS / "gap_row.yaml")
+    return make_env(TASKS / "gap_row_clean.yaml")
 
 
 def test_serial_env():
@@ -326,7 +326,7 @@ def test_robot_and_world_physics_come_from_their_specs():
                                 caster_mass=0.3, caster_drop=0.015)
     world = dataclasses.replace(WORLD_PHYSICS, timestep=0.004, integrator="RK4", cone="elliptic",
                                 ground_friction=(0.7, 0.03, 0.002))
-    scenario = load_scenario(TASKS / "gap_row.yaml")
+    scenario = load_scenario(TASKS / "gap_row_clean.yaml")
     m = mujoco.MjModel.from_xml_string(build_mjcf(scenario, terrain_heights(scenario), Slots(4, 4), robot=robot, world=world))
     wheel = m.joint("wheel_left")
     assert m.dof_damping[wheel.dofadr[0]] == pytest.approx(0.03)
@@ -350,7 +350,7 @@ def test_driving_into_a_row_hits_a_stalk_before_the_lane_edge():
 
     from torchrl.envs.utils import step_mdp
 
-    env = make_env(TASKS / "field_flowering.yaml", perception="none", seed=0, max_steps=None, row_length=30.0,
+    env = make_env(TASKS / "field_flowering_clean.yaml", perception="none", seed=0, max_steps=None, row_length=30.0,
                    lateral_jitter=0.0, missing_plant_prob=0.0, occluders={"density": 0.0, "size": 0.15})
     td = env.reset(spawn_x=10.0, spawn_offset=0.05, spawn_heading=math.radians(15))
     for _ in range(200):

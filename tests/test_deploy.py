@@ -49,7 +49,7 @@ def sim_run(one_thread):
     from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
 
     policy = LeCropFollowPolicy(mode="full")
-    env = make_env("tasks/field_flowering.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
+    env = make_env("tasks/field_flowering_clean.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
                    row_length=12)
     # seeded after building the policy and the env (both draw random initial weights before loading theirs):
     # from here on only the planner draws, as in the controller's own stream seeded alike
@@ -410,7 +410,7 @@ def test_bag_errors_name_the_bag_topic_and_encoding(sim_run, tmp_path):
 
 def test_navigate_records_its_first_run_as_a_bag(tmp_path):
     bag = tmp_path / "run_bag"
-    proc = subprocess.run([sys.executable, "recipes/navigate.py", "method=oracle", "runs=1", "scenario=tasks/field_flowering.yaml",
+    proc = subprocess.run([sys.executable, "recipes/navigate.py", "method=oracle", "runs=1", "scenario=tasks/field_flowering_clean.yaml",
                            "+overrides.row_length=3", f"out={tmp_path}", "plot=false", f"bag={bag}"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -38,10 +38,10 @@ def test_a_world_sampled_twice_gives_the_same_entropies_and_a_gap_widens_the_lef
     from conftest import ROOT
 
     draw = PoseDraw(fields=1, per_field=3, margin=8.0, offset=0.0, heading_deg=0.0, seed=1)  # inside the gap
-    gap = world_dispersion(ROOT / "tasks/gap_row.yaml", perception="analytic", draw=draw)
-    again = world_dispersion(ROOT / "tasks/gap_row.yaml", perception="analytic", draw=draw)
+    gap = world_dispersion(ROOT / "tasks/gap_row_clean.yaml", perception="analytic", draw=draw)
+    again = world_dispersion(ROOT / "tasks/gap_row_clean.yaml", perception="analytic", draw=draw)
     np.testing.assert_array_equal(gap, again)
     assert gap.shape == (3, 3) and np.isfinite(gap).all()
-    whole = world_dispersion(ROOT / "tasks/field_flowering.yaml", perception="analytic", draw=draw)
+    whole = world_dispersion(ROOT / "tasks/field_flowering_clean.yaml", perception="analytic", draw=draw)
     # the analytic surrogate spreads a row's channel where the row is not seen
     assert gap[:, 1].mean() > whole[:, 1].mean() + 0.1

@@ -30,7 +30,7 @@ from lecrop_torchrl.envs.terrain import (
 from lecrop_torchrl.perception.analytic import spatial_entropy
 from lecrop_torchrl.robot import ROBOT
 
-FIELD = TASKS / "field_flowering.yaml"
+FIELD = TASKS / "field_flowering_clean.yaml"
 REALISM = {
     "canopy": {"closure": 1.0},
     "planting": {"drift_amplitude": 0.2, "drift_wavelength": 15.0, "lean_deg": 10.0, "lodged_prob": 0.05,
@@ -63,7 +63,7 @@ REALISM = {
     ("light", {"gap_sun_per_m2": 50.0}, "light.gap_sun_per_m2"),
 ])
 def test_bad_realism_values_name_the_file_and_field(field, value, message):
-    with pytest.raises(ScenarioError, match=rf"field_flowering\.yaml: field '{message}'"):
+    with pytest.raises(ScenarioError, match=rf"field_flowering_clean\.yaml: field '{message}'"):
         load_scenario(FIELD, **{field: value})
 
 
@@ -175,7 +175,7 @@ def test_gap_sunlight_falls_in_the_canopy_opening_and_brightens_the_view_of_the_
     """Sunlit patches lie over the gap's length within half a row spacing of the missing row (following the rows'
     drift), as many as the density asks (Poisson, 4 sigma); the plants are drawn as without them; the camera in the
     gap sees a brighter ground on the gap's side."""
-    gap_row = TASKS / "gap_row.yaml"
+    gap_row = TASKS / "gap_row_clean.yaml"
     planting = {"drift_amplitude": 0.1, "drift_wavelength": 20.0}
     plain = load_scenario(gap_row, planting=planting)
     sunny = load_scenario(gap_row, planting=planting, light={"gap_sun_per_m2": 20.0})

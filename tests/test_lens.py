@@ -17,7 +17,7 @@ from lecrop_torchrl.envs.field import Canopy, generate_field, leaf_pose
 from lecrop_torchrl.envs.lens import LENS_RADIUS, LensLeaves
 from lecrop_torchrl.envs.terrain import terrain_heights
 
-FIELD = TASKS / "field_flowering.yaml"
+FIELD = TASKS / "field_flowering_clean.yaml"
 DENSE = {"closure": 1.4, "leaves_per_plant": 4, "height": [0.3, 0.9], "droop_deg": 25.0}
 
 

@@ -78,7 +78,7 @@ def test_heatmap_is_a_distribution():
 def test_gap_makes_the_left_channel_diffuse_and_displaced():
     """With the surrogate calibrated to the backbone (docs/perception.md) the gap effect is moderate, as the
     backbone's own: measured +0.29 nats on the left channel, its mode a little farther off."""
-    env = make_env(TASKS / "gap_row.yaml", occluders={"density": 0.0, "size": 0.15}, degraded=[])
+    env = make_env(TASKS / "gap_row_clean.yaml", occluders={"density": 0.0, "size": 0.15}, degraded=[])
     full = [_row_stats(env, x) for x in (2.0, 2.5, 3.0, 3.5, 16.5, 17.0, 17.5, 18.0)]
     gap = [_row_stats(env, x) for x in (8.0, 8.5, 9.5, 10.0, 11.0, 11.5, 12.0, 12.5)]
     assert all(bool(td["info", "in_gap"][0]) for *_, td in gap)

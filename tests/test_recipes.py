@@ -17,7 +17,7 @@ def _run(*args, cwd):
 @pytest.mark.slow
 def test_navigate_oracle_crosses_the_gap(tmp_path):
     out = tmp_path / "nav"
-    proc = _run(str(ROOT / "recipes" / "navigate.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}", "method=oracle",
+    proc = _run(str(ROOT / "recipes" / "navigate.py"), f"scenario={ROOT / 'tasks' / 'gap_row_clean.yaml'}", "method=oracle",
                 "runs=2", f"out={out}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
@@ -96,13 +96,13 @@ def test_evaluate_rejects_a_missing_agent_checkpoint(tmp_path):
 
 
 def test_view_scenario_writes_pngs(tmp_path):
-    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row_clean.yaml'}",
                 "along=9", f"out={tmp_path}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "in_gap [ True False]" in proc.stdout
     for name in ("topdown.png", "camera.png"):
         assert (tmp_path / name).stat().st_size > 5_000
-    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+    proc = _run(str(ROOT / "recipes" / "view_scenario.py"), f"scenario={ROOT / 'tasks' / 'gap_row_clean.yaml'}",
                 "along=9", "offset=0.1", "perception=backbone", "+overrides.stage=harvested",
                 f"out={tmp_path / 'b'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -113,13 +113,13 @@ def test_probe_perception_sees_the_gap(tmp_path):
     """In the gap (left row missing at 10 m) the left-row channel is more dispersed than on the full row (3 m)."""
     import csv
 
-    proc = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+    proc = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row_clean.yaml'}",
                 "perception=analytic", "along=[3,10]", f"out={tmp_path / 'probe_p0.5'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     full, gap = csv.DictReader((tmp_path / "probe_p0.5.csv").open())
     assert float(gap["entropy_left_row"]) > float(full["entropy_left_row"])
     assert abs(float(full["est_heading_deg"])) < 3 and abs(float(full["est_offset_m"])) < 0.1  # truth: 0, 0
-    bad = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row.yaml'}",
+    bad = _run(str(ROOT / "recipes" / "probe_perception.py"), f"scenario={ROOT / 'tasks' / 'gap_row_clean.yaml'}",
                "perception=analytic", "along=[99]", f"out={tmp_path / 'x'}", cwd=tmp_path)
     assert bad.returncode != 0 and "positions must lie in" in bad.stderr + bad.stdout
 
@@ -150,7 +150,7 @@ def test_bench_env_writes_json(tmp_path):
     out = tmp_path / "bench.json"
     proc = _run(str(ROOT / "recipes" / "bench.py"), "section=env", "steps=20", "repeats=1", f"out={out}",
                 f"scenario={ROOT / 'tasks' / 'train_cylinders.yaml'}",
-                f"field_scenario={ROOT / 'tasks' / 'field_flowering.yaml'}", cwd=tmp_path)
+                f"field_scenario={ROOT / 'tasks' / 'field_flowering_clean.yaml'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     figures = json.loads(out.read_text())
     fields = {f"field_{sensor}_{world}" for sensor in ("camera", "lidar", "backbone") for world in ("plain", "realism")}

@@ -5,7 +5,7 @@ import dataclasses
 
 import pytest
 import yaml
-from conftest import SCENARIOS, TASKS
+from conftest import ROOT, SCENARIOS, TASKS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -20,17 +20,17 @@ def test_shipped_scenarios_load(name):
 
 
 def test_gap_row_matches_the_paper():
-    s = load_scenario(TASKS / "gap_row.yaml")
+    s = load_scenario(TASKS / "gap_row_clean.yaml")
     (gap,) = s.gaps
     assert gap.row == s.start_lane + 1  # the left row of the start lane
     assert (gap.start, gap.end) == (6.1, 14.8)
     assert s.row_spacing == 0.75
-    field = load_scenario(TASKS / "field_flowering.yaml")
+    field = load_scenario(TASKS / "field_flowering_clean.yaml")
     assert field.row_length == 74.6
     assert len(set(field.lanes)) == 3  # left border, centre, right border
 
 
-BASE = yaml.safe_load((TASKS / "gap_row.yaml").read_text())
+BASE = yaml.safe_load((TASKS / "gap_row_clean.yaml").read_text())
 
 MALFORMED = [
     ({"colour": 1}, "colour"),  # unknown field
@@ -153,7 +153,7 @@ def test_degraded_stretch_thins_only_its_span():
     from lecrop_torchrl.envs.field import generate_field
 
     def plants(degraded):
-        s = load_scenario(TASKS / "gap_row.yaml", degraded=degraded, missing_plant_prob=0.0)
+        s = load_scenario(TASKS / "gap_row_clean.yaml", degraded=degraded, missing_plant_prob=0.0)
         f = generate_field(s, np.random.default_rng(0), range(s.num_rows))
         right = f.x[f.row == s.start_lane]
         return right, np.histogram(right, bins=[0.0, 6.1, 14.8, 22.0])[0]
@@ -191,3 +191,20 @@ def test_clean_worlds_are_driven_with_the_clean_backbone():
     assert [f.parent for f in job_weights(clean_job)] == [clean]
     explicit = dataclasses.replace(clean_job, backbone=str(BACKBONE_DIR))
     assert [f.parent for f in job_weights(explicit)] == [BACKBONE_DIR]
+
+
+def test_the_task_files_hold_the_calibrated_level_over_the_plain_worlds():
+    """Each calibrated task file is its plain world (``*_clean.yaml``) with the calibration's level applied as the
+    calibration drove it (``recipes/config/calibrate_field_full.yaml``: the common overrides, then the protocol's
+    own), so that what the baselines were calibrated on is what every evaluation drives."""
+    import dataclasses
+
+    level = yaml.safe_load((ROOT / "recipes/config/calibrate_field_full.yaml").read_text())["levels"][0]
+    for protocol, names in (("field", ["field_flowering"]), ("harvested", ["field_harvested"]),
+                            ("gap", ["gap_row", "gap_row_harvested"])):
+        for name in names:
+            calibrated = load_scenario(TASKS / f"{name}.yaml")
+            driven = load_scenario(TASKS / f"{name}_clean.yaml", **{**level["overrides"],
+                                                                   **level["experiment_overrides"][protocol]})
+            assert calibrated.canopy["closure"] > 0
+            assert dataclasses.replace(driven, name=calibrated.name, backbone=None, source=calibrated.source) == calibrated, name

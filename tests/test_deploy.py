@@ -49,7 +49,8 @@ def sim_run(one_thread):
     from lecrop_torchrl.planning.lecropfollow import LeCropFollowPolicy
 
     policy = LeCropFollowPolicy(mode="full")
-    env = make_env("tasks/field_flowering_clean.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
+    # the calibrated field: the shipped backbone, as the controller's (a *_clean world names the previous one)
+    env = make_env("tasks/field_flowering.yaml", perception="backbone", pixels=True, seed=3, max_steps=None,
                    row_length=12)
     # seeded after building the policy and the env (both draw random initial weights before loading theirs):
     # from here on only the planner draws, as in the controller's own stream seeded alike

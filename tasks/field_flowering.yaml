@@ -1,5 +1,6 @@
 # Calibrated on the baselines alone (docs/results/field_calibration/README.md, recipes/config/calibrate_field_full.yaml):
-# the dense low canopy and its dim light, stalks up to 5 cm off their row line.
+# the dense low canopy and its dim light, stalks up to 4.5 cm off their row line
+# (recipes/config/calibrate_field_full_field.yaml).
 # Late-season corn at flowering (VT-R1): dense lower-canopy leaves that occlude the camera, 74.6 m rows.
 # Runs spread over the left-border, centre and right-border lanes (start.lane lists them, in run order).
 name: field_flowering
@@ -9,7 +10,7 @@ row_length: 74.6
 num_rows: 8
 plant_spacing: 0.2
 plant_spacing_jitter: 0.04
-lateral_jitter: 0.05
+lateral_jitter: 0.045
 plant_radius: [0.012, 0.02]
 plant_height: [1.8, 2.4]
 missing_plant_prob: 0.08

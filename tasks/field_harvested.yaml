@@ -1,5 +1,6 @@
 # Calibrated on the baselines alone (docs/results/field_calibration/README.md, recipes/config/calibrate_field_full.yaml):
-# the dense low canopy and its dim light, stalks up to 5 cm off their row line.
+# the dense low canopy and its dim light, stalks up to 4.5 cm off their row line
+# (recipes/config/calibrate_field_full_field.yaml).
 # The same plantation after harvest: residual short stalks, bare-soil palette, few leaves.
 name: field_harvested
 stage: harvested
@@ -8,7 +9,7 @@ row_length: 74.6
 num_rows: 8
 plant_spacing: 0.2
 plant_spacing_jitter: 0.04
-lateral_jitter: 0.05
+lateral_jitter: 0.045
 plant_radius: [0.012, 0.02]
 plant_height: [0.3, 0.7]
 missing_plant_prob: 0.12

@@ -199,9 +199,12 @@ def test_the_task_files_hold_the_calibrated_level_over_the_plain_worlds():
     own), so that what the baselines were calibrated on is what every evaluation drives."""
     import dataclasses
 
-    level = yaml.safe_load((ROOT / "recipes/config/calibrate_field_full.yaml").read_text())["levels"][0]
-    for protocol, names in (("field", ["field_flowering"]), ("harvested", ["field_harvested"]),
-                            ("gap", ["gap_row", "gap_row_harvested"])):
+    config = lambda name: yaml.safe_load((ROOT / f"recipes/config/{name}.yaml").read_text())["levels"][0]  # noqa: E731
+    # the gap row's level from the full calibration; the field rows' from the field protocols driven after it
+    for protocol, names, source in (("field", ["field_flowering"], "calibrate_field_full_field"),
+                                    ("harvested", ["field_harvested"], "calibrate_field_full_field"),
+                                    ("gap", ["gap_row", "gap_row_harvested"], "calibrate_field_full")):
+        level = config(source)
         for name in names:
             calibrated = load_scenario(TASKS / f"{name}.yaml")
             driven = load_scenario(TASKS / f"{name}_clean.yaml", **{**level["overrides"],

@@ -25,6 +25,7 @@ from lecrop_torchrl.evaluation.field_calibration import (
     TARGETS,
     level_jobs,
     pick_level,
+    protocol_overrides,
     score_level,
     table_rows,
 )
@@ -82,9 +83,9 @@ def calibrate(cfg: DictConfig) -> dict:
         per_experiment = level.get("experiment_overrides") or {}
         try:
             # also validates the level
-            gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0][0], **{**overrides, **per_experiment.get("gap", {})})
+            gap_scn = load_scenario(ROOT / EXPERIMENTS["gap"][0][0], **protocol_overrides(overrides, per_experiment, "gap"))
             for name in ("field", "harvested"):
-                load_scenario(ROOT / EXPERIMENTS[name][0][0], **{**overrides, **per_experiment.get(name, {})})
+                load_scenario(ROOT / EXPERIMENTS[name][0][0], **protocol_overrides(overrides, per_experiment, name))
         except ValueError as err:
             raise SystemExit(f"calibrate_field: level {level['name']!r}: {err}") from err
         gap = (gap_scn.gaps[0].start, gap_scn.gaps[0].end) if gap_scn.gaps else None

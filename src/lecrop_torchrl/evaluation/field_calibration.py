@@ -47,6 +47,20 @@ TARGETS: dict[str, Band] = {
 }
 
 
+PROTOCOLS = ("field", "harvested", "gap")
+
+
+def protocol_overrides(overrides: dict[str, Any], experiment_overrides: dict[str, dict[str, Any]] | None,
+                       experiment: str) -> dict[str, Any]:
+    """The scenario fields a level sets on ``experiment``'s task files: its own, then that protocol's
+    (``experiment_overrides``, see :func:`level_jobs`); a misspelt protocol is named."""
+    extra = experiment_overrides or {}
+    unknown = sorted(set(extra) - set(PROTOCOLS))
+    if unknown:
+        raise ValueError(f"experiment_overrides: unknown protocol(s) {unknown}; use field, harvested or gap")
+    return {**overrides, **extra.get(experiment, {})}
+
+
 def level_jobs(overrides: dict[str, Any], *, root: str, methods: Iterable[str] = ("cfpp", "crow"),
                field_runs: int = 12, gap_runs: int = 15, row_length: float | None = None, seed: int = 0,
                perception: dict[str, str | None] | None = None, max_steps: int = 20000,
@@ -60,10 +74,7 @@ def level_jobs(overrides: dict[str, Any], *, root: str, methods: Iterable[str] =
     own for one protocol's task files only: a real farm's gap row and its full rows are different rows, and the
     calibrated values become the defaults of each task file apart (for example a thinned opposite row over the gap,
     which the field rows must not get)."""
-    extra = dict(experiment_overrides or {})
-    unknown = sorted(set(extra) - {"field", "harvested", "gap"})
-    if unknown:
-        raise ValueError(f"experiment_overrides: unknown protocol(s) {unknown}; use field, harvested or gap")
+    by = {e: protocol_overrides(overrides, experiment_overrides, e) for e in PROTOCOLS}
     short = {"row_length": float(row_length)} if row_length else {}
     jobs: list[Job] = []
     for method in methods:
@@ -72,10 +83,9 @@ def level_jobs(overrides: dict[str, Any], *, root: str, methods: Iterable[str] =
                   method_options=method_options)
         if field_runs:
             for experiment in ("field", "harvested"):
-                jobs += jobs_for(experiment, runs=field_runs, overrides={**overrides, **extra.get(experiment, {}), **short},
-                                 **kw)
+                jobs += jobs_for(experiment, runs=field_runs, overrides={**by[experiment], **short}, **kw)
         if gap_runs:
-            jobs += jobs_for("gap", runs=gap_runs, overrides={**overrides, **extra.get("gap", {})}, **kw)
+            jobs += jobs_for("gap", runs=gap_runs, overrides=by["gap"], **kw)
     return jobs
 
 

@@ -292,15 +292,14 @@ class AgentTraining:
         cfg, payload = self.cfg, self.payload
         load_checkpoint(cfg["resume"], self.agent, self.learner, restore_rng=False)
         self.counters.update(payload["counters"])
-        if "episode_log" in payload["extra"] and cfg.get("resume_buffer", True):
-            self.episode_log.load_state_dict(payload["extra"]["episode_log"])
-        if "buffer" in payload["extra"] and cfg.get("resume_buffer", True):
-            load_buffer_state(self.buffer, payload["extra"]["buffer"])
-        elif "buffer_meta" in payload["extra"] and cfg.get("resume_buffer", True):
-            self._remake_buffer(payload["extra"]["buffer_meta"])
-        if len(self.buffer) and "episode_log" not in payload["extra"]:
-            self.episode_log.complete = False  # a checkpoint from before episode logs
-        elif "buffer" in payload["extra"] and not len(self.buffer):
+        extra, wanted = payload["extra"], cfg.get("resume_buffer", True)
+        if "episode_log" in extra and wanted:
+            self.episode_log.load_state_dict(extra["episode_log"])
+        if "buffer" in extra and wanted:
+            load_buffer_state(self.buffer, extra["buffer"])
+        elif "buffer_meta" in extra and wanted:
+            self._remake_buffer(extra["buffer_meta"])
+        elif ("buffer" in extra or "buffer_meta" in extra) and not len(self.buffer):
             print(f"train_agent: resume_buffer=false: {cfg['resume']}'s replay buffer is left out, the run "
                   "begins with an empty one", file=sys.stderr)
         elif len(self.buffer):
@@ -309,6 +308,8 @@ class AgentTraining:
         else:
             print(f"train_agent: {cfg['resume']} holds no replay buffer (save_buffer=false): "
                   "resuming with an empty buffer, updates wait for the next finished episode", file=sys.stderr)
+        if len(self.buffer) and "episode_log" not in extra:
+            self.episode_log.complete = False  # a checkpoint from before episode logs
         self.evals = list(payload["extra"].get("evals", []))
         self.train_episodes = list(payload["extra"].get("train_episodes", []))
         self.writer.episodes = self.counters["episodes"]

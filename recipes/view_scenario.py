@@ -1,6 +1,7 @@
 """Look at a scenario: ``<out>/topdown.png`` (rows, gaps, start) and ``<out>/camera.png`` (the camera view
 at ``along`` metres, ``offset`` m left of the lane centre and ``heading`` deg, with the heatmap stacked on it as
-in the paper's Fig. 3: the analytic surrogate's, or the trained backbone's with ``perception=backbone``).
+in the paper's Fig. 3: the analytic surrogate's, or the trained backbone's with ``perception=backbone``), and
+``<out>/view.json`` (what the view shows and what made it).
 
     python recipes/view_scenario.py scenario=tasks/gap_row.yaml along=8
     python recipes/view_scenario.py scenario=tasks/gap_row_harvested.yaml along=10 offset=0.1 perception=backbone
@@ -8,6 +9,7 @@ in the paper's Fig. 3: the analytic surrogate's, or the trained backbone's with 
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -17,6 +19,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from lecrop_torchrl.envs import load_scenario, make_env
+from lecrop_torchrl.provenance import provenance
 from lecrop_torchrl.viz.overlay import heatmap_rgb, overlay
 from lecrop_torchrl.viz.topdown import plot_topdown
 
@@ -40,9 +43,14 @@ def view(cfg: DictConfig) -> tuple[Path, Path]:
     cam = out / "camera.png"
     cv2.imwrite(str(cam), panel[:, :, ::-1])
     info = td["info"]
+    record = {"scenario": scenario.name, "offset_m": float(info["offset"]),
+              "visibility": info["visibility"].numpy().round(3).tolist(),
+              "in_gap": info["in_gap"].numpy().tolist(),
+              "provenance": provenance(cfg, overrides=OmegaConf.to_container(cfg.overrides), seeds=[int(cfg.seed)])}
+    (out / "view.json").write_text(json.dumps(record, indent=2) + "\n")
     print(f"{scenario.name} ({cfg.perception}) at {cfg.along} m: offset {float(info['offset']):+.3f} m, "
           f"visibility {info['visibility'].numpy().round(2)}, in_gap {info['in_gap'].numpy()}")
-    print(f"wrote {top} and {cam}")
+    print(f"wrote {top}, {cam} and {out / 'view.json'}")
     return top, cam
 
 

@@ -107,6 +107,9 @@ def test_view_scenario_writes_pngs(tmp_path):
                 f"out={tmp_path / 'b'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "(backbone) at 9 m: offset +0.100 m" in proc.stdout
+    record = json.loads((tmp_path / "b" / "view.json").read_text())
+    assert record["in_gap"] == [True, False] and abs(record["offset_m"] - 0.1) < 1e-3
+    assert record["provenance"]["scenario_overrides"] == {"stage": "harvested"}
 
 
 def test_probe_perception_sees_the_gap(tmp_path):

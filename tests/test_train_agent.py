@@ -381,6 +381,59 @@ def test_the_value_learns_which_states_are_lost_corr_q_return_rises(tmp_path):
     assert trained > 0.3 and trained > before + 0.3, (untrained, trained)
 
 
+class Countdown(Toy1D):
+    """Reward 1 a step; half the episodes crash (terminate) after U{20..80} steps, the others never end. The
+    observation is the number of steps left to the crash (-1: none), so a perfect Q can be written down."""
+
+    def _reset(self, td):
+        crash = bool(torch.rand((), generator=self.rng) < 0.5)
+        self.left = int(torch.randint(20, 81, (), generator=self.rng)) if crash else -1
+        return TensorDict({"observation": self._count(), **Cliff._flags(self, False, False)}, [])
+
+    def _count(self):
+        return torch.tensor([float(self.left), 0.0])
+
+    def _step(self, td):
+        self.left = self.left - 1 if self.left > 0 else self.left
+        crashed = self.left == 0
+        return TensorDict({"observation": self._count(), "reward": torch.ones(1),
+                           **Cliff._flags(self, crashed, crashed)}, [])
+
+
+def test_corr_q_return_counts_only_the_steps_whose_return_is_known():
+    """Known answer: with the true value as Q, the correlation over the steps whose return is known (the crashed
+    episodes' here, where the discount to the cut never falls below 5 %) is 1; counting the steps of the episodes
+    cut at ``max_steps`` too (``return_tolerance=1``, the sum of the rewards left before the cut) drags a perfect
+    Q's correlation far below it."""
+    from types import SimpleNamespace
+
+    from torchrl.envs import SerialEnv
+
+    from lecrop_torchrl.training import episode_stats
+
+    gamma = 0.99
+
+    def true_q(z, a, reduction):  # steps left k (the current one included) -> sum of gamma^i, i < k; -1: no end
+        k = z[..., 0]
+        return torch.where(k < 0, torch.full_like(k, 1 / (1 - gamma)), (1 - gamma ** k) / (1 - gamma))
+
+    agent = SimpleNamespace(encoder=lambda o: o, q_ensemble=SimpleNamespace(reduce_values=true_q), termination=None)
+    env = SerialEnv(8, [lambda i=i: Countdown(seed=i) for i in range(8)])
+    zero = lambda td: td.set("action", torch.zeros(8, 1))  # noqa: E731
+
+    def stats(**kw):
+        env.set_seed(0)
+        return episode_stats(env, zero, max_steps=150, agent=agent, discount=gamma, **kw)
+
+    known, every = stats(), stats(return_tolerance=1.0)
+    print(f"corr(Q, return): known steps {known['q_return_corr']:.4f}, every step {every['q_return_corr']:.4f}")
+    crashed = [length for length, t in zip(known["lengths"], known["terminated"], strict=True) if t]
+    assert 0 < len(crashed) < 8  # both kinds of episode
+    assert known["q_return_steps"] == sum(crashed)
+    assert known["q_return_corr"] > 0.999
+    assert every["q_return_steps"] == sum(known["lengths"]) and every["q_return_corr"] < 0.8, every["q_return_corr"]
+
+
 def test_a_compact_buffer_state_loads_back_to_the_same_samples_and_writes():
     """The checkpoint keeps a buffer's written rows only; loaded back (padded to its capacity) it samples what
     the original samples and the next episode lands where the original's does."""

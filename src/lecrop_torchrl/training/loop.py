@@ -60,11 +60,12 @@ from lecrop_torchrl.world_model.checkpoint import rng_state, set_rng_state
 #: ``step``: env.step calls (TD-MPC2's and TorchRL's count; dm_control's action repeat happens inside one);
 #: ``sim_step``: simulator control steps = step x action repeat
 #: ``length_mean``, ``terminated``: eval episodes' mean length and the fraction ended by a termination
-#: (crop_row: a collision); ``q_return_corr``: corr(Q(z, a), realised discounted return) over the eval steps;
+#: (crop_row: a collision); ``q_return_corr``: corr(Q(z, a), realised discounted return) over the eval steps
+#: whose return is known (``q_return_steps``: ended by a termination or far from a cut, see episode_stats);
 #: ``term_recall`` / ``term_false_pos``: the termination head's p(ended) > 0.5 on the ending / other eval
 #: transitions (episodic agents); ``train_*``: the training episodes finished since the previous row
 EVAL_FIELDS = ["step", "sim_step", "return_mean", "return_std", "return_min", "return_max", "episodes", "wall_s",
-               "length_mean", "terminated", "q_return_corr", "term_recall", "term_false_pos",
+               "length_mean", "terminated", "q_return_corr", "q_return_steps", "term_recall", "term_false_pos",
                "train_return", "train_length", "train_terminated", "train_episodes"]
 
 
@@ -74,14 +75,21 @@ class TrainingDiverged(RuntimeError):
 
 @torch.no_grad()
 def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMpc2Agent | None = None,
-                  discount: float = 0.99) -> dict[str, Any]:
+                  discount: float = 0.99, return_tolerance: float = 0.05) -> dict[str, Any]:
     """The first episode of each env of a batched ``env`` (deterministic planner).
 
     Returns ``returns``, ``lengths``, ``terminated`` (lists, one entry per env) and, with ``agent``, the value
-    diagnostics over all those steps: ``q_return_corr`` (Pearson correlation of the ensemble's mean
-    ``Q(h(o), a)`` of the executed action with the discounted return that followed it), ``term_recall`` and
-    ``term_false_pos`` (the termination head's ``p(ended | d(h(o), a)) > 0.5`` on the transitions that ended
-    the episode by a termination / on the others; NaN where there are none or the agent has no head).
+    diagnostics: ``q_return_corr``, the Pearson correlation of the ensemble's mean ``Q(h(o), a)`` of the
+    executed action with the discounted return that followed it, over the steps whose return is known
+    (``q_return_steps`` of them), and ``term_recall`` / ``term_false_pos`` (the termination head's
+    ``p(ended | d(h(o), a)) > 0.5`` on the transitions that ended the episode by a termination / on the others;
+    NaN where there are none or the agent has no head).
+
+    A return is known after a step if its episode ended by a termination, or if the episode was cut (a time
+    limit, or ``max_steps`` here) so far on that the discount to the cut is at most ``return_tolerance``. Q
+    bootstraps through a cut, so near one the sum of the rewards left before it is not what Q estimates: a
+    perfect Q of a row driven to the limit stays flat while that sum falls to one reward, and counting those
+    steps drags the correlation to about zero whatever Q knows (``return_tolerance=1`` counts every step).
     """
     n = env.batch_size[0] if env.batch_size else 1
     returns, lengths = torch.zeros(n), torch.zeros(n)
@@ -117,13 +125,18 @@ def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMp
     if agent is None:
         return out
     ret = torch.zeros(n)  # discounted return that followed each step, episode by episode
-    qs, rets, ends, ps = [], [], [], []
+    left = torch.ones(n)  # discount from the step to its episode's cut (0 once the episode terminated)
+    qs, rets, ends, ps, known = [], [], [], [], []
     for alive, reward, ended, term, q, p_end in reversed(steps):
         ret = reward + discount * torch.where(ended, torch.zeros_like(ret), ret)
+        left = torch.where(term, torch.zeros_like(left), torch.where(ended, torch.ones_like(left), left)) * discount
         qs.append(q[alive]), rets.append(ret[alive]), ends.append(term[alive]), ps.append(p_end[alive])
-    q, ret, end, p = torch.cat(qs), torch.cat(rets), torch.cat(ends), torch.cat(ps)
-    ok = q.numel() > 2 and float(q.std()) > 1e-9 and float(ret.std()) > 1e-9
-    out["q_return_corr"] = float(torch.corrcoef(torch.stack([q, ret]))[0, 1]) if ok else float("nan")
+        known.append((left <= return_tolerance)[alive])
+    q, ret, end, p, known = torch.cat(qs), torch.cat(rets), torch.cat(ends), torch.cat(ps), torch.cat(known)
+    q_k, ret_k = q[known], ret[known]
+    ok = q_k.numel() > 2 and float(q_k.std()) > 1e-9 and float(ret_k.std()) > 1e-9
+    out["q_return_corr"] = float(torch.corrcoef(torch.stack([q_k, ret_k]))[0, 1]) if ok else float("nan")
+    out["q_return_steps"] = int(known.sum())
     hit = p > 0.5
     out["term_recall"] = float(hit[end].float().mean()) if end.any() and not p.isnan().all() else float("nan")
     out["term_false_pos"] = float(hit[~end].float().mean()) if (~end).any() and not p.isnan().all() else float("nan")
@@ -435,6 +448,7 @@ class AgentTraining:
             "length_mean": sum(stats["lengths"]) / len(returns),
             "terminated": sum(stats["terminated"]) / len(returns),
             **{k: round(stats[k], 4) for k in ("q_return_corr", "term_recall", "term_false_pos")},
+            "q_return_steps": stats.get("q_return_steps", 0),
             "train_return": mean("return"), "train_length": mean("length"), "train_terminated": mean("terminated"),
             "train_episodes": len(train),
         }

@@ -153,13 +153,13 @@ def test_bench_env_writes_json(tmp_path):
     out = tmp_path / "bench.json"
     proc = _run(str(ROOT / "recipes" / "bench.py"), "section=env", "steps=20", "repeats=1", f"out={out}",
                 f"scenario={ROOT / 'tasks' / 'train_cylinders.yaml'}",
-                f"field_scenario={ROOT / 'tasks' / 'field_flowering_clean.yaml'}", cwd=tmp_path)
+                "~field_worlds.calibrated", "+realism.canopy={closure:1.3}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     figures = json.loads(out.read_text())
-    fields = {f"field_{sensor}_{world}" for sensor in ("camera", "lidar", "backbone") for world in ("plain", "realism")}
+    fields = {f"field_{sensor}_{world}" for sensor in ("camera", "lidar", "backbone") for world in ("clean", "realism")}
     assert set(figures["env"]["steps_per_s"]) == {"single_analytic", "single_pixels_224x320", "single_no_perception",
                                                  "serial2_analytic", "parallel2_analytic"} | fields
-    assert figures["env"]["realism"]["canopy"]["closure"] == 1.3  # the config's realism overrides, recorded
+    assert figures["env"]["realism"]["canopy"]["closure"] == 1.3  # the realism overrides, recorded
     assert all(v > 0 for v in figures["env"]["steps_per_s"].values())
     assert "machine" in figures
 

@@ -6,13 +6,10 @@ keep_freed_memory: true  # agent section: glibc keeps freed heap memory from the
 steps: 400
 repeats: 3
 scenario: tasks/train_cylinders.yaml
-field_scenario: tasks/field_flowering.yaml   # env section: camera, LiDAR and backbone steps/s on the field ...
-realism:                                     # ... plain and with these field-realism overrides (the "dense" screen level)
-  canopy: {closure: 1.3, leaves_per_plant: 4}
-  planting: {drift_amplitude: 0.2, drift_wavelength: 20.0, lean_deg: 15.0, lodged_prob: 0.05, double_prob: 0.15, missing_cluster: 4.0}
-  ground_cover: {weeds_per_m2: 4.0, residue_per_m2: 2.0}
-  terrain: {roughness: 0.005, bump_height: 0.02, furrow_depth: 0.03, rut_depth: 0.02}
-  light: {ambient: 0.25, diffuse: 0.35, sun: 0.5, flecks_per_m2: 2.0, exposure_target: 0.45}
+field_worlds:                                # env section: camera, LiDAR and backbone steps/s in each field world
+  clean: tasks/field_flowering_clean.yaml    #   the plain flowering row
+  calibrated: tasks/field_flowering.yaml     #   the level calibrated on the baselines (docs/results/field_calibration/)
+realism: {}                                  # optional field-realism overrides on the first world (a "realism" cell), e.g. +realism.canopy={closure:1.3}
 deploy_frames: 30          # deploy section: timed frames per cell (after deploy_warmup)
 deploy_warmup: 5
 deploy_threads: [1, 2]

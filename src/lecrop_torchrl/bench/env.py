@@ -1,16 +1,22 @@
 """``bench.py section=env``: env steps/s, single and batched, with analytic heatmaps and with pixels; on the field,
-the camera, the LiDAR and the backbone env in the plain world and with the field-realism overrides ``realism``."""
+the camera, the LiDAR and the backbone env in each of ``field_worlds`` (name -> task file: the plain world and the
+calibrated one by default), and with the field-realism overrides ``realism`` on the first of them if any are given."""
 
 from __future__ import annotations
 
 import statistics
 import time
 from functools import partial
+from pathlib import Path
 
 import torch
 from torchrl.envs import ParallelEnv, SerialEnv
 
 from lecrop_torchrl.envs import make_env
+from lecrop_torchrl.paths import ROOT
+
+#: the field worlds timed by default: today's plain flowering row and the level calibrated on the baselines
+DEFAULT_FIELD_WORLDS = {"clean": "tasks/field_flowering_clean.yaml", "calibrated": "tasks/field_flowering.yaml"}
 
 
 def _steps_per_s(env, steps: int, repeats: int) -> float:
@@ -52,13 +58,16 @@ def measure(options: dict) -> dict:
             results["steps_per_s"][name] = round(_steps_per_s(env, n, repeats), 1)
         finally:
             env.close()
-    field = options.get("field_scenario", "tasks/field_flowering.yaml")
+    # a relative task file is read from the working directory, else from the repository
+    worlds = {name: str(p if Path(p).is_file() else ROOT / p)
+              for name, p in dict(options.get("field_worlds") or DEFAULT_FIELD_WORLDS).items()}
     realism = dict(options.get("realism") or {})
-    results.update(field_scenario=field, realism=realism)
-    for world, overrides in (("plain", {}), ("realism", realism)):
-        if world == "realism" and not realism:
-            continue
-        build = partial(make_env, field, max_steps=None, **overrides)
+    results.update(field_worlds=worlds, realism=realism)
+    cells = [(name, path, {}) for name, path in worlds.items()]
+    if realism:
+        cells.append(("realism", next(iter(worlds.values())), realism))
+    for world, path, overrides in cells:
+        build = partial(make_env, path, max_steps=None, **overrides)
         for sensor, kw in (("camera", dict(perception="none", pixels=True)), ("lidar", dict(perception="none", lidar=True)),
                            ("backbone", dict(perception="backbone"))):
             env = build(**kw)
@@ -69,8 +78,8 @@ def measure(options: dict) -> dict:
     sps = results["steps_per_s"]
     results["goals"] = {"single_analytic >= 1000": sps["single_analytic"] >= 1000,
                         "single_pixels >= 60": sps["single_pixels_224x320"] >= 60}
-    if "field_camera_realism" in sps:
-        results["goals"]["field_camera_realism >= 20 (one core)"] = sps["field_camera_realism"] >= 20
+    if "field_camera_calibrated" in sps:
+        results["goals"]["field_camera_calibrated >= 20 (one core)"] = sps["field_camera_calibrated"] >= 20
     return results
 
 

@@ -93,6 +93,21 @@ def _strip(records):
     return [{k: v for k, v in r.items() if k not in ("path", "compute_s")} for r in records]  # timing differs
 
 
+@pytest.mark.parametrize("method", ["crow", "cfpp_sampling"])
+def test_a_run_does_not_depend_on_the_runs_its_process_drove_before(method):
+    """The policy is built once per process; CROW's odometry and range noise and G2's sampled actions are drawn
+    per episode, and a run must draw the same whether it is a worker's first job or its fifth."""
+    from lecrop_torchrl.evaluation.experiments import run_job
+
+    perception = {"perception": "analytic"} if method == "cfpp_sampling" else {}
+    first, other = jobs_for("field", root=str(ROOT), runs=2, seed=3, overrides={"row_length": 4.0},
+                            methods=[method], **perception)
+    a = run_job(first)
+    run_job(other)
+    again = run_job(first)
+    assert a["path"] == again["path"] and _strip([a]) == _strip([again])
+
+
 @pytest.mark.slow
 def test_backends_agree_and_ray_runs_locally():
     jobs = _jobs()

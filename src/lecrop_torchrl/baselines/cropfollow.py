@@ -76,6 +76,11 @@ class KeypointControlPolicy(nn.Module):
         super().__init__()
         self.reference, self.controller = reference, controller
 
+    def start_run(self, seed: int):
+        """A new run from ``seed``: the controller's sampling restarts (see ``evaluation.methods.start_run``)."""
+        if hasattr(self.controller, "start_run"):
+            self.controller.start_run(seed)
+
     def forward(self, heatmap: torch.Tensor, prev_action: torch.Tensor, is_init: torch.Tensor):
         if heatmap.dim() != 3:
             raise ValueError(f"{type(self).__name__} drives one env (heatmap [3,56,80]); got {tuple(heatmap.shape)}")

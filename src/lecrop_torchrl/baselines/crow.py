@@ -274,7 +274,7 @@ class CrowPolicy(nn.Module):
         self.cfg, self.spec = cfg, spec
         self.dirs = lidar_directions(spec)
         self.seed = int(cfg["seed"])
-        self._episodes = 0
+        self._episodes, self._run = 0, 0
         w = cfg["window"]
         self.window = PointWindow((w["x_min"], w["x_min"] + w["length"]), w["width"] / 2, w["voxel"])
         self.tracker = RowTracker(cfg["row_spacing"], cfg["gate"], cfg["ransac"], cfg["min_extent"], seed=self.seed,
@@ -284,10 +284,15 @@ class CrowPolicy(nn.Module):
         self.odom = Odometry(self.noise, self.rng)
         self.controller = TrackingMPC(v_target=cfg["v_target"], **cfg["controller"])
 
+    def start_run(self, seed: int):
+        """A new run from ``seed``: the episode count restarts, so the run's noise depends on its seed alone."""
+        self._episodes, self._run = 0, int(seed)
+        self.reset()
+
     def reset(self):
-        # a fresh, reproducible noise stream per episode (collision resets included)
-        self.rng = np.random.default_rng([self.seed, self._episodes])
-        self.tracker.rng = np.random.default_rng([self.seed, self._episodes, 1])
+        # a fresh, reproducible noise stream per episode of a run (collision resets included)
+        self.rng = np.random.default_rng([self.seed, self._run, self._episodes])
+        self.tracker.rng = np.random.default_rng([self.seed, self._run, self._episodes, 1])
         self._episodes += 1
         self.odom.rng = self.rng
         self.odom.reset()

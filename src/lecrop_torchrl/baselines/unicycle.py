@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import numpy as np
 import torch
 
 from lecrop_torchrl.robot import CONTROL_TIMESTEP, FILTER_NEW, OMEGA_RANGE, V_RANGE
@@ -180,11 +181,17 @@ class MPPITracker:
         self.w = CostWeights.from_dict(weights)
         self.a_v = normalise_v(self.v_target)
         self.gen = torch.Generator().manual_seed(self.seed)
-        self._episodes = 0
+        self._episodes, self._run = 0, 0
+        self.reset()
+
+    def start_run(self, seed: int):
+        """A new run from ``seed``: the episode count restarts, so the run's samples depend on its seed alone."""
+        self._episodes, self._run = 0, int(seed)
         self.reset()
 
     def reset(self):
-        self.gen.manual_seed(self.seed + 1000003 * self._episodes)
+        # one stream per (config seed, run seed, episode of the run; collision resets count as episodes)
+        self.gen.manual_seed(int(np.random.SeedSequence([self.seed, self._run, self._episodes]).generate_state(1)[0]))
         self._episodes += 1
         self._mean = torch.zeros(self.H, 2)
         self._mean[:, 0] = self.a_v

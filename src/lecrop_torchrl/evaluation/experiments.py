@@ -143,6 +143,7 @@ def prepare_job(job: Job, *, pixels: bool = False):
     import torch
 
     from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.evaluation.methods import start_run
 
     torch.set_num_threads(job.threads)
     # seeded after the policy is built: building it (random init before the weights load) draws from the RNG,
@@ -152,6 +153,7 @@ def prepare_job(job: Job, *, pixels: bool = False):
     np.random.seed(job.seed % 2**32)
     if hasattr(policy, "reset"):
         policy.reset()
+    start_run(policy, job.seed)  # the policy is built once per process: its noise restarts with each job
     scenario = load_scenario(job.scenario, **dict(job.overrides))
     env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed, lane=job.lane,
                    direction=job.direction, max_steps=None, pixels=pixels, backbone=job.backbone)

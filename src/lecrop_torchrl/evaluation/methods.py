@@ -2,7 +2,9 @@
 
 A policy may keep state across steps (warm starts, odometry); it must reset that state where the input
 carries ``is_init`` = True (``make_env`` appends TorchRL's ``InitTracker``), which is also the case after a
-field-protocol reset at a collision.
+field-protocol reset at a collision. A policy whose resets draw random numbers (odometry and range noise, sampled
+actions) also offers ``start_run(seed)``: :func:`start_run` calls it before each run, so that a run's noise depends
+on its own seed and not on which runs the same process drove before it.
 """
 
 from __future__ import annotations
@@ -47,6 +49,15 @@ METHODS: dict[str, MethodSpec] = {
     "lecropfollow_prior": MethodSpec("backbone", functools.partial(lecropfollow_policy, mode="prior"),
                                      description="L1 ablation: the policy prior alone, no planning"),
 }
+
+
+def start_run(policy: Any, seed: int) -> None:
+    """Start a new run of ``policy`` (a method's policy, or its module inside a ``TensorDictModule``) from ``seed``:
+    its noise streams restart, as in a fresh process. Policies without random state need nothing."""
+    for obj in (policy, getattr(policy, "module", None)):
+        if hasattr(obj, "start_run"):
+            obj.start_run(int(seed))
+            return
 
 
 def make_policy(method: str, **options: Any):

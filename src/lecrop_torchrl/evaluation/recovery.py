@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from lecrop_torchrl.envs.crop_row import COLLISION_KINDS
 from lecrop_torchrl.evaluation.experiments import map_processes, policy_for
-from lecrop_torchrl.evaluation.methods import METHODS
+from lecrop_torchrl.evaluation.methods import METHODS, start_run
 from lecrop_torchrl.geometry.keypoints import pose_from_keypoints
 from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy
 
@@ -73,6 +73,7 @@ def run_one(run: Run) -> dict:
     np.random.seed(run.seed % 2**32)
     if hasattr(policy, "reset"):
         policy.reset()
+    start_run(policy, run.seed)
     scenario = load_scenario(run.scenario, **dict(run.overrides))
     env = make_env(scenario, perception=METHODS[run.method].perception, seed=run.seed, direction=run.direction,
                    max_steps=None)

@@ -97,7 +97,7 @@ def _strip(records):
 def test_a_run_does_not_depend_on_the_runs_its_process_drove_before(method):
     """The policy is built once per process; CROW's odometry and range noise and G2's sampled actions are drawn
     per episode, and a run must draw the same whether it is a worker's first job or its fifth."""
-    from lecrop_torchrl.evaluation.experiments import run_job
+    from lecrop_torchrl.evaluation.experiments import _job_key, run_job
 
     perception = {"perception": "analytic"} if method == "cfpp_sampling" else {}
     first, other = jobs_for("field", root=str(ROOT), runs=2, seed=3, overrides={"row_length": 4.0},
@@ -106,6 +106,7 @@ def test_a_run_does_not_depend_on_the_runs_its_process_drove_before(method):
     run_job(other)
     again = run_job(first)
     assert a["path"] == again["path"] and _strip([a]) == _strip([again])
+    assert _job_key(first)["noise"] == "per_run"  # runs stored before the noise restarted per run are not re-used
 
 
 @pytest.mark.slow

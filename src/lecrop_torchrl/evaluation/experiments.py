@@ -224,6 +224,10 @@ def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
+#: the methods whose noise restarts with each run (``methods.start_run``); before, it ran on across a process's runs
+NOISE_PER_RUN = ("crow", "cfpp_sampling")
+
+
 def _run_options(job: Job) -> tuple[tuple[str, Any], ...]:
     """The policy options a run used, as its cache key names them.
 
@@ -260,6 +264,8 @@ def _job_key(job: Job) -> dict[str, Any]:
         if key[name] == default:
             del key[name]  # the defaults keep the keys of runs stored before these fields existed
     del key["rrd"]  # where a recording goes does not change the run
+    if job.method in NOISE_PER_RUN:
+        key["noise"] = "per_run"  # runs stored while the noise ran on across a process's runs are re-driven
     h = hashlib.sha256()
     for f in job_weights(job):
         st = f.stat() if f.is_file() else None

@@ -143,6 +143,7 @@ def prepare_job(job: Job, *, pixels: bool = False):
     import torch
 
     from lecrop_torchrl.envs import load_scenario, make_env
+    from lecrop_torchrl.evaluation.methods import start_run
 
     torch.set_num_threads(job.threads)
     # seeded after the policy is built: building it (random init before the weights load) draws from the RNG,
@@ -152,6 +153,7 @@ def prepare_job(job: Job, *, pixels: bool = False):
     np.random.seed(job.seed % 2**32)
     if hasattr(policy, "reset"):
         policy.reset()
+    start_run(policy, job.seed)  # the policy is built once per process: its noise restarts with each job
     scenario = load_scenario(job.scenario, **dict(job.overrides))
     env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed, lane=job.lane,
                    direction=job.direction, max_steps=None, pixels=pixels, backbone=job.backbone)
@@ -222,6 +224,10 @@ def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
+#: the methods whose noise restarts with each run (``methods.start_run``); before, it ran on across a process's runs
+NOISE_PER_RUN = ("crow", "cfpp_sampling")
+
+
 def _run_options(job: Job) -> tuple[tuple[str, Any], ...]:
     """The policy options a run used, as its cache key names them.
 
@@ -258,6 +264,8 @@ def _job_key(job: Job) -> dict[str, Any]:
         if key[name] == default:
             del key[name]  # the defaults keep the keys of runs stored before these fields existed
     del key["rrd"]  # where a recording goes does not change the run
+    if job.method in NOISE_PER_RUN:
+        key["noise"] = "per_run"  # runs stored while the noise ran on across a process's runs are re-driven
     h = hashlib.sha256()
     for f in job_weights(job):
         st = f.stat() if f.is_file() else None

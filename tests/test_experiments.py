@@ -233,6 +233,19 @@ def test_fisher_exact_known_answers_and_sidedness():
         fisher_exact(5, 3, 1, 2, alternative="greater")
 
 
+def test_mann_whitney_known_answers_and_sidedness():
+    """Fully separated samples of 3 and 3: U = 9 for the larger, and the exact one-sided p is the chance that the
+    three largest of six ranks fall in A, 1 / C(6, 3) = 0.05; two-sided doubles it."""
+    from lecrop_torchrl.evaluation.stats import mann_whitney
+
+    one = mann_whitney([4, 5, 6], [1, 2, 3], alternative="greater")
+    assert one["U"] == 9 and one["p_value"] == pytest.approx(1 / 20) and one["sidedness"] == "one-sided"
+    assert mann_whitney([4, 5, 6], [1, 2, 3], alternative="two-sided")["p_value"] == pytest.approx(2 / 20)
+    assert mann_whitney([4, 5, 6], [1, 2, 3], alternative="less")["p_value"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="two non-empty samples"):
+        mann_whitney([], [1], alternative="greater")
+
+
 def test_compare_success_pools_navigate_summaries(tmp_path):
     """Successes are runs without a collision, pooled over files; inputs are recorded with their digest."""
     import json
@@ -253,3 +266,30 @@ def test_compare_success_pools_navigate_summaries(tmp_path):
     assert out["test"]["p_value"] == pytest.approx(17 / 70)  # P(X >= 3), hypergeometric N=8, K=4, n=4
     with pytest.raises(ValueError, match="one method"):
         compare_success(a + b, b, alternative="greater")
+
+
+def test_compare_in_report_reads_the_runs_and_names_a_missing_method(tmp_path):
+    """Successes are the runs without a collision of that experiment and method; a method the report lacks is named
+    with those it has; the CLI recipe writes the comparison."""
+    import json
+    import subprocess
+    import sys
+
+    from lecrop_torchrl.evaluation.stats import compare_in_report
+
+    runs = ([{"experiment": "gap", "method": "a", "collisions": 0}] * 3 + [{"experiment": "gap", "method": "b", "collisions": 2}] * 3
+            + [{"experiment": "field", "method": "a", "collisions": 9}])
+    path = tmp_path / "metrics.json"
+    path.write_text(json.dumps({"runs": runs}))
+    r = compare_in_report(path, experiment="gap", a="a", b="b", measure="success", alternative="greater")
+    assert r["test"]["table"] == [[3, 0], [0, 3]] and r["test"]["p_value"] == pytest.approx(1 / 20)
+    assert r["a"]["per_run_collisions"] == [0, 0, 0]  # the field run of "a" is not in the gap's sample
+    with pytest.raises(ValueError, match=r"no gap runs of 'c'; the report has \['a', 'b'\]"):
+        compare_in_report(path, experiment="gap", a="c", b="b", measure="success", alternative="greater")
+    out = tmp_path / "out.json"
+    done = subprocess.run([sys.executable, str(ROOT / "recipes/compare_report.py"), f"metrics={path}",
+                           "tests=[{experiment: gap, a: b, b: a, measure: collisions, alternative: greater}]", f"out={out}"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    test = json.loads(out.read_text())["comparisons"][0]["test"]
+    assert test["U"] == 9 and test["p_value"] < 0.05  # every "b" run collided more; ties: the normal approximation

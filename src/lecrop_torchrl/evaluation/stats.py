@@ -1,4 +1,5 @@
-"""Statistics of navigation results: success counts from ``navigate.py`` summaries and Fisher's exact test.
+"""Statistics of navigation results: success counts from ``navigate.py`` summaries, Fisher's exact test of two
+success counts, and the Mann-Whitney U test of two samples of per-run counts (collisions).
 
 Every test states its sidedness: ``alternative="greater"`` (one-sided: method A succeeds more often than B, the
 direction a pre-registered hypothesis names), ``"less"`` (one-sided, the other way) or ``"two-sided"``.
@@ -58,9 +59,61 @@ def fisher_exact(successes_a: int, runs_a: int, successes_b: int, runs_b: int, *
             "odds_ratio": float(odds), "p_value": float(p)}
 
 
+def mann_whitney(a: Iterable[float], b: Iterable[float], *, alternative: str) -> dict[str, Any]:
+    """Mann-Whitney U test of samples ``a`` and ``b`` (scipy; exact where it can be, ties by the normal
+    approximation with its tie correction). ``"greater"``: A's values tend to be larger than B's."""
+    from scipy.stats import mannwhitneyu
+
+    if alternative not in ALTERNATIVES:
+        raise ValueError(f"alternative={alternative!r}: expected one of {ALTERNATIVES}")
+    a, b = [float(x) for x in a], [float(x) for x in b]
+    if not a or not b:
+        raise ValueError(f"Mann-Whitney needs two non-empty samples; got {len(a)} and {len(b)} values")
+    res = mannwhitneyu(a, b, alternative=alternative)
+    return {"n": [len(a), len(b)], "alternative": alternative,
+            "sidedness": "two-sided" if alternative == "two-sided" else "one-sided",
+            "hypothesis": {"greater": "A's values tend to be larger than B's", "less": "A's values tend to be smaller than B's",
+                           "two-sided": "A's and B's values differ in location"}[alternative],
+            "U": float(res.statistic), "p_value": float(res.pvalue)}
+
+
 def compare_success(a: Iterable[str | os.PathLike], b: Iterable[str | os.PathLike], *,
                     alternative: str) -> dict[str, Any]:
     """Pooled successes of method A's summaries against method B's, and Fisher's exact test of the two."""
     sa, sb = successes(a), successes(b)
     test = fisher_exact(sa["successes"], sa["runs"], sb["successes"], sb["runs"], alternative=alternative)
     return {"a": sa, "b": sb, "test": test}
+
+
+MEASURES = ("success", "collisions")
+
+
+def compare_in_report(metrics: str | os.PathLike, *, experiment: str, a: str, b: str, measure: str,
+                      alternative: str) -> dict[str, Any]:
+    """Method ``a`` against method ``b`` in one experiment of an ``evaluate.py`` report (its ``metrics.json``):
+    ``measure="success"`` (runs without a collision, Fisher's exact test) or ``"collisions"`` (collisions per
+    run, Mann-Whitney U). The per-run values come from the report's runs; the file is named with its sha256."""
+    path = Path(metrics)
+    try:
+        runs = json.loads(path.read_text())["runs"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"{path}: not an evaluate.py metrics.json with its runs ({err})") from err
+    if measure not in MEASURES:
+        raise ValueError(f"measure={measure!r}: expected one of {MEASURES}")
+    values = {}
+    for method in (a, b):
+        values[method] = [int(r["collisions"]) for r in runs
+                          if r.get("experiment") == experiment and r.get("method") == method]
+        if not values[method]:
+            have = sorted({r.get("method") for r in runs if r.get("experiment") == experiment})
+            raise ValueError(f"{path}: no {experiment} runs of {method!r}; the report has {have or 'none'}")
+    va, vb = values[a], values[b]
+    if measure == "success":
+        test = fisher_exact(sum(c == 0 for c in va), len(va), sum(c == 0 for c in vb), len(vb), alternative=alternative)
+        test["test"] = "Fisher exact"
+    else:
+        test = mann_whitney(va, vb, alternative=alternative)
+        test["test"] = "Mann-Whitney U"
+    return {"experiment": experiment, "measure": measure, "a": {"method": a, "per_run_collisions": va},
+            "b": {"method": b, "per_run_collisions": vb}, "test": test,
+            "input": {"file": str(path), "sha256": sha256_file(path)}}

@@ -1,12 +1,13 @@
 # recipes/probe_dispersion.py: the backbone's heatmap dispersion (spatial entropy per channel) in the agent's
-# training world against the field's worlds, at the same poses in every world.
+# training world against the field's worlds (the task files: the calibrated level), at the same poses in every world.
 training: train_cylinders          # the world the agent trains in (a key of worlds)
 worlds:
   train_cylinders: {scenario: tasks/train_cylinders.yaml, overrides: {}}
   field_flowering: {scenario: tasks/field_flowering.yaml, overrides: {}}
   field_harvested: {scenario: tasks/field_harvested.yaml, overrides: {}}
   gap_row: {scenario: tasks/gap_row.yaml, overrides: {}}
-  field_flowering_dense_low: {scenario: tasks/field_flowering.yaml, overrides: {canopy: {closure: 1.4, leaves_per_plant: 4, height: [0.3, 0.9], droop_deg: 25.0}, light: {ambient: 0.3, diffuse: 0.4, sun: 0.5, exposure_target: 0.45}}}
+  gap_row_harvested: {scenario: tasks/gap_row_harvested.yaml, overrides: {}}
+  field_flowering_clean: {scenario: tasks/field_flowering_clean.yaml, overrides: {}}  # the plain world, for contrast
 perception: backbone               # backbone | analytic
 backbone: null                     # RowFollowNet weights (null: each scenario's own, else checkpoints/rowfollownet)
 draw: {fields: 8, per_field: 12, margin: 2.0, offset: 0.1, heading_deg: 8.0, seed: 0}

@@ -4,6 +4,7 @@ calibrated one by default), and with the field-realism overrides ``realism`` on 
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from functools import partial
@@ -41,7 +42,11 @@ def _steps_per_s(env, steps: int, repeats: int) -> float:
 def measure(options: dict) -> dict:
     scenario = options.get("scenario", "tasks/train_cylinders.yaml")
     steps, repeats = int(options.get("steps", 400)), int(options.get("repeats", 3))
-    torch.set_num_threads(int(options.get("threads", 1)))
+    threads = int(options.get("threads", 1))
+    torch.set_num_threads(threads)
+    # Mesa's llvmpipe renders on a thread per CPU unless told: the camera figures are for ``threads`` cores
+    # (read when the first GL context is made, so it holds for this process only if nothing rendered before)
+    os.environ.setdefault("LP_NUM_THREADS", str(threads))
     factory = partial(make_env, scenario, max_steps=None)
     cases = {
         "single_analytic": lambda: factory(),
@@ -50,7 +55,8 @@ def measure(options: dict) -> dict:
         "serial2_analytic": lambda: SerialEnv(2, factory),
         "parallel2_analytic": lambda: ParallelEnv(2, factory),
     }
-    results = {"scenario": scenario, "steps": steps, "repeats": repeats, "steps_per_s": {}}
+    results = {"scenario": scenario, "steps": steps, "repeats": repeats, "torch_threads": threads,
+               "render_threads": os.environ["LP_NUM_THREADS"], "steps_per_s": {}}
     for name, build in cases.items():
         env = build()
         try:

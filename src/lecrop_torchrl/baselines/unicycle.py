@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-import numpy as np
 import torch
 
 from lecrop_torchrl.robot import CONTROL_TIMESTEP, FILTER_NEW, OMEGA_RANGE, V_RANGE
@@ -190,8 +189,9 @@ class MPPITracker:
         self.reset()
 
     def reset(self):
-        # one stream per (config seed, run seed, episode of the run; collision resets count as episodes)
-        self.gen.manual_seed(int(np.random.SeedSequence([self.seed, self._run, self._episodes]).generate_state(1)[0]))
+        # one stream per (config seed, run seed, episode of the run; collision resets count as episodes); run 0's
+        # streams are the ones this controller drew before runs had seeds
+        self.gen.manual_seed(self.seed + 1000003 * self._episodes + 1_000_000_007 * self._run)
         self._episodes += 1
         self._mean = torch.zeros(self.H, 2)
         self._mean[:, 0] = self.a_v

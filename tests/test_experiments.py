@@ -242,6 +242,7 @@ def test_mann_whitney_known_answers_and_sidedness():
     assert one["U"] == 9 and one["p_value"] == pytest.approx(1 / 20) and one["sidedness"] == "one-sided"
     assert mann_whitney([4, 5, 6], [1, 2, 3], alternative="two-sided")["p_value"] == pytest.approx(2 / 20)
     assert mann_whitney([4, 5, 6], [1, 2, 3], alternative="less")["p_value"] == pytest.approx(1.0)
+    assert mann_whitney([0, 0], [0, 0], alternative="greater")["p_value"] == 1.0  # all equal: no evidence
     with pytest.raises(ValueError, match="two non-empty samples"):
         mann_whitney([], [1], alternative="greater")
 

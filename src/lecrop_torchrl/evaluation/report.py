@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .failures import FAILURE_MODES, PHYSICAL, SEMANTIC
+from .stats import mann_whitney
 
 __all__ = ["PAPER", "aggregate", "plot_sweep", "write_csv", "write_outputs"]
 
@@ -73,7 +74,6 @@ def _gap_position(failure: dict, run: dict, gap: tuple[float, float]) -> float:
 
 def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) -> dict[str, Any]:
     """All metrics of the experiments present in ``records``."""
-    from scipy.stats import mannwhitneyu
 
     metrics: dict[str, Any] = {}
     if _by(records, experiment="field"):
@@ -84,13 +84,8 @@ def aggregate(records: list[dict], *, gap: tuple[float, float] | None = None) ->
         flow = _by(records, experiment="field", method="lecropfollow")
         if flow and harv:
             for name, key in (("collisions", "collisions"), ("distance", "max_dist_without_collision")):
-                a = [r[key] for r in flow]
-                b = [r[key] for r in harv]
-                if len(set(a) | set(b)) > 1:
-                    res = mannwhitneyu(a, b, alternative="two-sided")
-                    entry[f"mannwhitney_{name}"] = {"U": float(res.statistic), "p": float(res.pvalue)}
-                else:  # all values equal: no evidence of a difference
-                    entry[f"mannwhitney_{name}"] = {"U": float(len(a) * len(b) / 2), "p": 1.0}
+                test = mann_whitney([r[key] for r in flow], [r[key] for r in harv], alternative="two-sided")
+                entry[f"mannwhitney_{name}"] = {"U": test["U"], "p": test["p_value"]}
         metrics["harvested"] = entry
     if _by(records, experiment="gap"):
         gap_m: dict[str, Any] = {}

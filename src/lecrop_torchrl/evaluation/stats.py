@@ -18,6 +18,15 @@ from lecrop_torchrl.io import sha256_file
 ALTERNATIVES = ("greater", "less", "two-sided")
 
 
+def _sided(alternative: str, hypotheses: dict[str, str]) -> dict[str, str]:
+    """A test's ``alternative``, its sidedness and the hypothesis it names (from ``hypotheses``); a misspelt
+    alternative is refused."""
+    if alternative not in ALTERNATIVES:
+        raise ValueError(f"alternative={alternative!r}: expected one of {ALTERNATIVES}")
+    return {"alternative": alternative, "sidedness": "two-sided" if alternative == "two-sided" else "one-sided",
+            "hypothesis": hypotheses[alternative]}
+
+
 def successes(summaries: Iterable[str | os.PathLike]) -> dict[str, Any]:
     """Runs without a collision, pooled over ``navigate.py`` ``summary.json`` files (all of one method)."""
     files, methods, wins, runs = [], set(), 0, 0
@@ -45,36 +54,34 @@ def fisher_exact(successes_a: int, runs_a: int, successes_b: int, runs_b: int, *
     """Fisher's exact test of the 2x2 table ``[[s_a, n_a - s_a], [s_b, n_b - s_b]]`` (scipy)."""
     from scipy.stats import fisher_exact as _fisher
 
-    if alternative not in ALTERNATIVES:
-        raise ValueError(f"alternative={alternative!r}: expected one of {ALTERNATIVES}")
+    sided = _sided(alternative, {"greater": "A succeeds more often than B", "less": "A succeeds less often than B",
+                                 "two-sided": "A and B succeed at different rates"})
     for name, s, n in (("a", successes_a, runs_a), ("b", successes_b, runs_b)):
         if not 0 <= s <= n or n == 0:
             raise ValueError(f"{name}: {s} successes of {n} runs is not a count")
     table = [[successes_a, runs_a - successes_a], [successes_b, runs_b - successes_b]]
     odds, p = _fisher(table, alternative=alternative)
-    return {"table": table, "alternative": alternative,
-            "sidedness": "two-sided" if alternative == "two-sided" else "one-sided",
-            "hypothesis": {"greater": "A succeeds more often than B", "less": "A succeeds less often than B",
-                           "two-sided": "A and B succeed at different rates"}[alternative],
-            "odds_ratio": float(odds), "p_value": float(p)}
+    return {"table": table, **sided, "odds_ratio": float(odds), "p_value": float(p)}
 
 
 def mann_whitney(a: Iterable[float], b: Iterable[float], *, alternative: str) -> dict[str, Any]:
     """Mann-Whitney U test of samples ``a`` and ``b`` (scipy; exact where it can be, ties by the normal
-    approximation with its tie correction). ``"greater"``: A's values tend to be larger than B's."""
+    approximation with its tie correction). ``"greater"``: A's values tend to be larger than B's. Where every value
+    is the same there is no evidence of a difference: U = n_a n_b / 2, p = 1."""
     from scipy.stats import mannwhitneyu
 
-    if alternative not in ALTERNATIVES:
-        raise ValueError(f"alternative={alternative!r}: expected one of {ALTERNATIVES}")
+    sided = _sided(alternative, {"greater": "A's values tend to be larger than B's",
+                                 "less": "A's values tend to be smaller than B's",
+                                 "two-sided": "A's and B's values differ in location"})
     a, b = [float(x) for x in a], [float(x) for x in b]
     if not a or not b:
         raise ValueError(f"Mann-Whitney needs two non-empty samples; got {len(a)} and {len(b)} values")
-    res = mannwhitneyu(a, b, alternative=alternative)
-    return {"n": [len(a), len(b)], "alternative": alternative,
-            "sidedness": "two-sided" if alternative == "two-sided" else "one-sided",
-            "hypothesis": {"greater": "A's values tend to be larger than B's", "less": "A's values tend to be smaller than B's",
-                           "two-sided": "A's and B's values differ in location"}[alternative],
-            "U": float(res.statistic), "p_value": float(res.pvalue)}
+    if len(set(a) | set(b)) > 1:
+        res = mannwhitneyu(a, b, alternative=alternative)
+        u, p = float(res.statistic), float(res.pvalue)
+    else:
+        u, p = len(a) * len(b) / 2, 1.0
+    return {"n": [len(a), len(b)], **sided, "U": u, "p_value": p}
 
 
 def compare_success(a: Iterable[str | os.PathLike], b: Iterable[str | os.PathLike], *,

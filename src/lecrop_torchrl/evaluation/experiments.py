@@ -151,9 +151,7 @@ def prepare_job(job: Job, *, pixels: bool = False):
     policy, spec = _policy(job)
     torch.manual_seed(job.seed)
     np.random.seed(job.seed % 2**32)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    start_run(policy, job.seed)  # the policy is built once per process: its noise restarts with each job
+    start_run(policy, job.seed)  # the policy is built once per process: its state and noise restart with each job
     scenario = load_scenario(job.scenario, **dict(job.overrides))
     env = make_env(scenario, perception=job_perception(job), lidar=spec.lidar, seed=job.seed, lane=job.lane,
                    direction=job.direction, max_steps=None, pixels=pixels, backbone=job.backbone)

@@ -53,7 +53,10 @@ METHODS: dict[str, MethodSpec] = {
 
 def start_run(policy: Any, seed: int) -> None:
     """Start a new run of ``policy`` (a method's policy, or its module inside a ``TensorDictModule``) from ``seed``:
-    its noise streams restart, as in a fresh process. Policies without random state need nothing."""
+    its state is reset (``reset()``, where it has one) and its noise streams restart, as in a fresh process.
+    Policies without random state need nothing more."""
+    if hasattr(policy, "reset"):
+        policy.reset()
     for obj in (policy, getattr(policy, "module", None)):
         if hasattr(obj, "start_run"):
             obj.start_run(int(seed))

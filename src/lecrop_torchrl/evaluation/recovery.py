@@ -71,8 +71,6 @@ def run_one(run: Run) -> dict:
     policy = policy_for(run.method)[0]
     torch.manual_seed(run.seed)
     np.random.seed(run.seed % 2**32)
-    if hasattr(policy, "reset"):
-        policy.reset()
     start_run(policy, run.seed)
     scenario = load_scenario(run.scenario, **dict(run.overrides))
     env = make_env(scenario, perception=METHODS[run.method].perception, seed=run.seed, direction=run.direction,

@@ -47,6 +47,7 @@ MALFORMED = [
     ({"missing_plant_prob": -0.1}, "missing_plant_prob"),  # negative probability
     ({"randomize": "yes"}, "randomize"),  # not a bool
     ({"random_gaps": {"per_100m": 4.0, "both_rows": 1.5}}, "random_gaps.both_rows"),  # not a probability
+    ({"random_gaps": {"per_100m": 4.0, "opposite_missing": [0.5, 1.2]}}, "random_gaps.opposite_missing"),
     ({"degraded": [{"row": "right", "missing_plant_prob": 0.5, "start": 9.0, "end": 30.0}]}, "degraded[0]"),
     ({"backbone": "checkpoints/no_such_backbone"}, "backbone"),  # weights that do not exist
 ]
@@ -143,6 +144,39 @@ def test_random_gaps_on_both_rows_of_a_lane():
         if row + 1 in rows:
             assert (row + 1, x0, x1) in paired.gaps
             assert not paired.plants_present(row + 1, x0 + 0.05, x1 - 0.05)
+
+
+def test_random_gaps_thin_the_row_across_a_neighbouring_lane():
+    """``random_gaps.opposite_thinned``: that share of the one-row gaps thins a neighbouring row over the same
+    stretch (a one-sided gap with a sparse opposite row, as gap_row's); at 0 the field is the one drawn without it."""
+    import numpy as np
+
+    from lecrop_torchrl.envs.field import generate_field
+
+    gaps = {"per_100m": 10.0, "length": [3.0, 6.0]}
+    base = generate_field(load_scenario(TASKS / "train_cylinders.yaml", random_gaps=gaps),
+                          np.random.default_rng(0), range(4))
+    same = generate_field(load_scenario(TASKS / "train_cylinders.yaml", random_gaps={**gaps, "opposite_thinned": 0.0}),
+                          np.random.default_rng(0), range(4))
+    assert base.gaps == same.gaps and np.array_equal(base.x, same.x)
+    scenario = load_scenario(TASKS / "train_cylinders.yaml", missing_plant_prob=0.0, random_gaps={
+        **gaps, "opposite_thinned": 1.0, "opposite_missing": [0.95, 0.95]})
+    field = generate_field(scenario, np.random.default_rng(3), range(8))
+    # beside every inner gap one neighbouring row is sparse over it: few plants left where a full row has
+    # length / spacing; without the key, both neighbours are full there
+    checked = 0
+    for f, sparse in ((field, True), (generate_field(load_scenario(
+            TASKS / "train_cylinders.yaml", missing_plant_prob=0.0, random_gaps=gaps), np.random.default_rng(3),
+            range(8)), False)):
+        for row, x0, x1 in f.gaps:
+            if not (0 < row < 7) or (not sparse and any(
+                    r in (row - 1, row + 1) and a < x1 and b > x0 for r, a, b in f.gaps)):
+                continue  # an outer row has one neighbour; without the key, a gap beside another says nothing
+            full = (x1 - x0) / scenario.plant_spacing
+            beside = min(f.plants_present(row - 1, x0, x1), f.plants_present(row + 1, x0, x1))
+            assert (beside <= 0.3 * full) == sparse, (row, x0, x1, beside, full)
+            checked += sparse
+    assert checked >= 2
 
 
 def test_degraded_stretch_thins_only_its_span():

@@ -106,14 +106,23 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
     gaps = [(g.row, g.start, g.end) for g in s.gaps]
     rate = s.random_gaps["per_100m"] * s.row_length / 100.0
     both = s.random_gaps["both_rows"]
+    thin = s.random_gaps["opposite_thinned"]
+    thinned = []  # (row, x0, x1, missing probability): the row across a lane from a random gap, thinned over it
     for row in rows:
         for _ in range(rng.poisson(rate) if rate > 0 else 0):
             length = rng.uniform(*s.random_gaps["length"])
             x0 = rng.uniform(0.0, max(s.row_length - length, 0.0))
             gaps.append((row, x0, x0 + length))
-            # drawn only when asked for, so that scenarios without it keep their random stream
+            # drawn only when asked for, so that scenarios without them keep their random stream
             if both > 0 and rng.random() < both and row + 1 in rows:
                 gaps.append((row + 1, x0, x0 + length))  # the lane between row and row + 1 loses both rows
+            elif thin > 0 and rng.random() < thin:
+                # one of the two lanes beside the gap sees its other row sparse over the same stretch, as
+                # gap_row's opposite row: the heatmap channel of that row goes nearly flat there too
+                other = row + (1 if rng.random() < 0.5 else -1)
+                p_missing = rng.uniform(*s.random_gaps["opposite_missing"])
+                if other in rows:
+                    thinned.append((other, x0, x0 + length, p_missing))
 
     parts = []
     for row in rows:
@@ -124,6 +133,9 @@ def generate_field(scenario: Scenario, rng: np.random.Generator, rows: range) ->
         for d in s.degraded:  # in file order: a later stretch of the same row overrides an earlier one
             if d.row == row:
                 missing[(x >= d.start) & (x <= d.end)] = d.missing_plant_prob
+        for r, x0, x1, p_missing in thinned:
+            if r == row:
+                missing[(x >= x0) & (x <= x1)] = np.maximum(missing[(x >= x0) & (x <= x1)], p_missing)
         keep = rng.random(n) >= missing if s.planting["missing_cluster"] <= 1.0 else _clustered_keep(
             missing, s.planting["missing_cluster"], rng)
         for r, x0, x1 in gaps:

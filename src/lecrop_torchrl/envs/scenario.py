@@ -40,6 +40,12 @@ backbone perception uses in this world when the caller names none (absent: the s
 ``checkpoints/rowfollownet``). The plain worlds kept for regression (``tasks/*_clean.yaml``) name the backbone
 trained on them.
 
+Random gaps (``random_gaps``, training worlds): ``per_100m`` (0-20) gaps per row and 100 m, of ``length`` [min,
+max] m; ``both_rows`` (0-1): the share of them that also clear the next row (a lane with no row on either side);
+``opposite_thinned`` (0-1): the share of the others whose row across one of the two neighbouring lanes is thinned
+over the same stretch, to a missing probability drawn from ``opposite_missing`` [min, max] (0-0.95), as the row
+opposite the paper's gap. Both default to 0, which keeps the field drawn without them.
+
 Lanes and rows: rows are numbered ``0 .. num_rows-1`` from right to left (world ``+y`` is left when driving
 along ``+x``). Lane ``j`` lies between row ``j`` (its right row) and row ``j+1`` (its left row). ``left`` and
 ``right`` in ``gaps``/``degraded`` refer to the rows of the *start lane* seen in the forward direction.
@@ -104,7 +110,9 @@ class Scenario:
     gaps: tuple[Gap, ...]
     degraded: tuple[Degraded, ...]
     random_gaps: dict[str, Any]  # per_100m (Poisson rate per row), length [min, max] m, both_rows (share of
-    # them that also clear row + 1 over the same stretch: lanes with no row on either side)
+    # them that also clear row + 1 over the same stretch: lanes with no row on either side), opposite_thinned
+    # (share of the others whose row across one neighbouring lane is thinned over the same stretch, to a missing
+    # probability drawn from opposite_missing [min, max]: a one-sided gap as gap_row's)
     occluders: dict[str, float]
     terrain: dict[str, float]
     canopy: dict[str, Any]
@@ -361,12 +369,16 @@ class _Validator:
         return items
 
     def check_random_gaps(self, field, value):
-        value = self.mapping(field, value, {"per_100m": 0.0, "length": [1.0, 3.0], "both_rows": 0.0})
+        value = self.mapping(field, value, {"per_100m": 0.0, "length": [1.0, 3.0], "both_rows": 0.0,
+                                            "opposite_thinned": 0.0, "opposite_missing": [0.9, 0.9]})
         value["per_100m"] = self.check_float(f"{field}.per_100m", value["per_100m"])
         self.in_range(f"{field}.per_100m", value["per_100m"], 0.0, 20.0)
         value["length"] = self.check_range(f"{field}.length", value["length"], 0.1, 50.0)
         value["both_rows"] = self.check_float(f"{field}.both_rows", value["both_rows"])
         self.in_range(f"{field}.both_rows", value["both_rows"], 0.0, 1.0)
+        value["opposite_thinned"] = self.check_float(f"{field}.opposite_thinned", value["opposite_thinned"])
+        self.in_range(f"{field}.opposite_thinned", value["opposite_thinned"], 0.0, 1.0)
+        value["opposite_missing"] = self.check_range(f"{field}.opposite_missing", value["opposite_missing"], 0.0, 0.95)
         return value
 
     def numbers(self, field, value, spec: dict[str, tuple[float, float, float]]) -> dict[str, float]:

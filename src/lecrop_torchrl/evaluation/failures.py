@@ -29,7 +29,8 @@ import numpy as np
 from lecrop_torchrl.geometry.keypoints import pose_from_keypoints
 from lecrop_torchrl.perception.analytic import heatmap_argmax, spatial_entropy
 
-__all__ = ["FAILURE_MODES", "PHYSICAL", "SEMANTIC", "FailureRules", "Telemetry", "classify", "group_of"]
+__all__ = ["FAILURE_MODES", "PHYSICAL", "SEMANTIC", "FailureRules", "Telemetry", "classify", "group_of",
+           "heading_readings", "path_heading_before"]
 
 FAILURE_MODES = ("perception", "occlusion", "actuation", "bad_start", "terrain", "other")
 SEMANTIC = ("perception", "occlusion")
@@ -124,3 +125,63 @@ def classify(tel: dict[str, np.ndarray], distance_since_spawn: float, *, dt: flo
     else:
         mode = "other"
     return {"mode": mode, "group": group_of(mode), "evidence": evidence}
+
+
+def path_heading_before(path: np.ndarray, stride: int, step: int, direction: int, window_steps: int,
+                        max_step_m: float = 0.08) -> float:
+    """Largest |heading| (deg) of the robot's own motion against the row direction over the ``window_steps``
+    steps up to ``step`` (1-based), from a run record's thinned ``path`` (every ``stride``-th pose; NaN when
+    the window holds no motion). Moves longer than ``max_step_m`` per step are respawns, not motion.
+
+    The paper's occlusion rule asks for "heading spikes (>45°)" without saying whose heading; the classifier
+    reads the perceived one (from the keypoints). This is the other reading, the robot's, for comparison.
+    """
+    path = np.asarray(path, float)
+    i1 = (step - 1) // stride
+    i0 = max(0, (step - 1 - window_steps) // stride)
+    seg = path[i0:i1 + 1]
+    if len(seg) < 2:
+        return math.nan
+    d = np.diff(seg, axis=0)
+    length = np.hypot(d[:, 0], d[:, 1])
+    moving = (length > 0.005 * stride) & (length < max_step_m * stride)  # still, or jumped at a respawn
+    if not moving.any():
+        return math.nan
+    return float(np.degrees(np.abs(np.arctan2(d[moving, 1], d[moving, 0] * direction))).max())
+
+
+def heading_readings(records: list[dict], *, dt: float = 0.05, rules: FailureRules | None = None) -> dict:
+    """Per method, how many collisions the occlusion rule would take under each reading of its heading spike:
+    the perceived heading (what :func:`classify` uses) and the robot's own (:func:`path_heading_before`), each
+    with the rule's uncertainty condition. ``records`` are run records (``record`` of an evaluation run JSON)."""
+    rules = rules or FailureRules()
+    window = round(rules.window_s / dt)
+    out: dict[str, dict] = {}
+    for r in records:
+        stride = max(1, int(r["steps"]) // 400)  # as experiments.run_job thins the path it records
+        m = out.setdefault(r["method"], {"collisions": 0, "with_heatmap": 0, "uncertain": 0,
+                                         "perceived_spike": 0, "robot_spike": 0, "occlusion_perceived": 0,
+                                         "occlusion_robot": 0, "robot_heading_deg": []})
+        for f in r["failures"]:
+            ev = f["evidence"]
+            m["collisions"] += 1
+            robot = path_heading_before(r["path"], stride, int(f["step"]), int(r["direction"]), window) \
+                if r.get("path") else math.nan
+            m["robot_heading_deg"].append(robot)
+            spike = bool(robot > rules.heading_spike_deg)
+            m["robot_spike"] += spike
+            if ev.get("mean_entropy") is None:
+                continue  # no heatmap (LiDAR): no uncertainty to read
+            m["with_heatmap"] += 1
+            uncertain = ev["mean_entropy"] > rules.uncertainty_nats
+            perceived = ev["max_abs_perceived_heading_deg"] > rules.heading_spike_deg
+            m["uncertain"] += uncertain
+            m["perceived_spike"] += perceived
+            m["occlusion_perceived"] += uncertain and perceived
+            m["occlusion_robot"] += uncertain and spike
+    for m in out.values():
+        h = np.array(m.pop("robot_heading_deg"), float)
+        h = h[np.isfinite(h)]
+        m["robot_heading_deg"] = ({"median": float(np.median(h)), "p90": float(np.percentile(h, 90)),
+                                   "max": float(h.max())} if len(h) else None)
+    return out

@@ -222,7 +222,9 @@ def _file_sha256(path: Path, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
-#: the methods whose noise restarts with each run (``methods.start_run``); before, it ran on across a process's runs
+#: the methods whose noise restarts with each run (``methods.start_run``); before, it ran on across a process's runs.
+#: The key only keeps the runs stored before that change from being re-used, so a method added since needs no
+#: entry here: no run of it was stored the old way.
 NOISE_PER_RUN = ("crow", "cfpp_sampling")
 
 

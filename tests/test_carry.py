@@ -57,3 +57,20 @@ def test_damaged_missing_part_and_occupied_folder_are_refused(tmp_path):
     unpack_run(dest, run, overwrite=True)
     with pytest.raises(CarryError, match="holds no checkpoint.pt"):
         pack_run(tmp_path / "nothing", dest)
+
+
+def test_committed_runs_match_their_manifests():
+    """Every run carried in the repository (``runs/*/carry.json``) has all its parts, each under 25 MB and with the
+    sha256 its manifest records: the next machine can resume from it."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "runs"
+    for manifest in sorted(root.glob("*/carry.json")):
+        m = json.loads(manifest.read_text())
+        assert "checkpoint.pt" in m["files"], manifest
+        for part in m["parts"]:
+            path = manifest.parent / part["name"]
+            assert path.stat().st_size == part["bytes"] < 25e6, path
+            assert hashlib.sha256(path.read_bytes()).hexdigest() == part["sha256"], path

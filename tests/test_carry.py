@@ -62,9 +62,10 @@ def test_damaged_missing_part_and_occupied_folder_are_refused(tmp_path):
 def test_committed_runs_match_their_manifests():
     """Every run carried in the repository (``runs/*/carry.json``) has all its parts, each under 25 MB and with the
     sha256 its manifest records: the next machine can resume from it."""
-    import hashlib
     import json
     from pathlib import Path
+
+    from lecrop_torchrl.io import sha256_file
 
     root = Path(__file__).resolve().parents[1] / "runs"
     for manifest in sorted(root.glob("*/carry.json")):
@@ -73,4 +74,4 @@ def test_committed_runs_match_their_manifests():
         for part in m["parts"]:
             path = manifest.parent / part["name"]
             assert path.stat().st_size == part["bytes"] < 25e6, path
-            assert hashlib.sha256(path.read_bytes()).hexdigest() == part["sha256"], path
+            assert sha256_file(path) == part["sha256"], path

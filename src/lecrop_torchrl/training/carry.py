@@ -1,7 +1,7 @@
 """A training run that outlives its machine: its output folder packed into parts a git repository takes.
 
-A seed of the shipped recipe (40 k env steps) takes longer on a 2-core machine than one working session,
-and ``outputs/`` does not travel to the next machine. The resume checkpoint does not need the replay
+A seed of the shipped recipe (40 k env steps) takes about two hours on a 2-core machine, often longer than
+the machine is held, and ``outputs/`` does not travel to the next machine. The resume checkpoint does not need the replay
 buffer's transitions (``save_buffer=replay`` re-drives them from the episode log), but it still holds the
 agent, its target networks and the optimiser's moments, about 37 MB in one file: more than the 25 MB a
 repository file may be. :func:`pack_run` writes the run folder as a gzip'd tar split into parts of at most

@@ -492,7 +492,8 @@ def test_a_new_phase_resumes_the_weights_without_the_checkpoints_buffer(tmp_path
 
 
 def test_the_resume_plan_of_a_two_phase_run(tmp_path):
-    """From nothing, inside phase 1, at its end, inside phase 2, finished; a checkpoint of another run is refused."""
+    """From nothing, inside phase 1, at its end, inside phase 2, finished, finished and given more steps; a checkpoint
+    of another run is refused."""
     from lecrop_torchrl.training.phases import resume_plan
 
     ck = tmp_path / "checkpoint.pt"
@@ -515,6 +516,14 @@ def test_the_resume_plan_of_a_two_phase_run(tmp_path):
     write(50, 200)
     with pytest.raises(ValueError, match="checkpoint.pt: its phase runs to 200"):
         resume_plan(ck, 100, 300)
+    write(150, 200)  # an unfinished phase 2 of another budget is not this run's
+    with pytest.raises(ValueError, match="checkpoint.pt: its phase runs to 200"):
+        resume_plan(ck, 100, 300)
+    write(200, 200)  # a finished phase 2 given a longer budget goes on, with its buffer
+    plan = resume_plan(ck, 100, 300)
+    assert plan["phase1"] is None and plan["phase2"] == {"resume": str(ck), "resume_buffer": True} and plan["at"] == 200
+    with pytest.raises(ValueError, match="checkpoint.pt: its phase runs to 200"):
+        resume_plan(ck, 100, 150)  # ... never a shorter one
 
 
 def _scripted_evaluations(monkeypatch, returns):

@@ -29,7 +29,9 @@ def resume_plan(checkpoint: str | Path, pretrain_steps: int, finetune_steps: int
     Returns ``{"phase1": None | {"resume": path}, "phase2": {"resume": path, "resume_buffer": bool} | None,
     "at": agent steps done}``: phase 1 ``None`` = done (or never needed), resumed otherwise; phase 2 starts
     from phase 1's checkpoint without its buffer (a new phase on other heatmaps) or, when the checkpoint is
-    phase 2's own, resumes it with its buffer; ``None`` = the run is finished.
+    phase 2's own, resumes it with its buffer; ``None`` = the run is finished. A finished phase 2 that ran to
+    fewer steps than ``finetune_steps`` (the run given a longer budget afterwards) goes on the same way: phase 2
+    resumed with its buffer, up to the new budget.
     """
     path = Path(checkpoint)
     if pretrain_steps >= finetune_steps:
@@ -44,5 +46,7 @@ def resume_plan(checkpoint: str | Path, pretrain_steps: int, finetune_steps: int
     if target == finetune_steps:
         phase2 = {"resume": str(path), "resume_buffer": True} if done < finetune_steps else None
         return {"phase1": None, "phase2": phase2, "at": done}
+    if pretrain_steps < target < finetune_steps and done >= target:  # a finished phase 2, now trained longer
+        return {"phase1": None, "phase2": {"resume": str(path), "resume_buffer": True}, "at": done}
     raise ValueError(f"{path}: its phase runs to {target} steps, neither the pretrain ({pretrain_steps}) nor the "
-                     f"finetune ({finetune_steps}) steps of this configuration")
+                     f"finetune ({finetune_steps}) steps of this configuration (a finished phase 2 may only be given more steps)")

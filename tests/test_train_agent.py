@@ -434,6 +434,41 @@ def test_corr_q_return_counts_only_the_steps_whose_return_is_known():
     assert every["q_return_steps"] == sum(known["lengths"]) and every["q_return_corr"] < 0.8, every["q_return_corr"]
 
 
+def test_the_value_probe_scores_a_true_q_and_a_readout_of_what_the_observation_holds():
+    """Known answer on the countdown: the kept rows line up with their returns (a true Q equals the return on
+    every known step, so its held-out correlation is 1), a ridge readout of the observation recovers the return
+    (above 0.9), and once the returns are shuffled across steps neither Q nor the readout finds anything."""
+    from types import SimpleNamespace
+
+    from torchrl.envs import SerialEnv
+
+    from lecrop_torchrl.training import episode_stats
+    from lecrop_torchrl.training.value_probe import features, probe_value
+
+    gamma = 0.99
+
+    def true_q(z, a, reduction):
+        k = z[..., 0]
+        return torch.where(k < 0, torch.full_like(k, 1 / (1 - gamma)), (1 - gamma ** k) / (1 - gamma))
+
+    agent = SimpleNamespace(encoder=lambda o: o, q_ensemble=SimpleNamespace(reduce_values=true_q), termination=None)
+    env = SerialEnv(18, [lambda i=i: Countdown(seed=i) for i in range(18)])
+    env.set_seed(0)
+    zero = lambda td: td.set("action", torch.zeros(18, 1))  # noqa: E731
+    steps = episode_stats(env, zero, max_steps=150, agent=agent, discount=gamma, keep_steps=True)["steps"]
+    known = steps["known"]
+    assert known.any() and (~known).any()
+    assert torch.allclose(steps["q"][known], steps["ret"][known], rtol=1e-5)
+    assert torch.allclose(true_q(steps["latent"], None, "avg"), steps["q"])  # each row's latent is its own step's
+    scores = probe_value(steps, ["latent_action"])
+    assert scores["q"]["corr"] > 0.999 and scores["latent_action"]["corr"] > 0.9, scores
+    shuffled = dict(steps, ret=steps["ret"][torch.randperm(len(known), generator=torch.Generator().manual_seed(0))])
+    noise = probe_value(shuffled, ["latent_action"])
+    assert abs(noise["q"]["corr"]) < 0.3 and abs(noise["latent_action"]["corr"]) < 0.3, noise
+    with pytest.raises(ValueError, match="offset"):
+        features(steps, "pose")  # the countdown has no ground-truth pose
+
+
 def test_a_compact_buffer_state_loads_back_to_the_same_samples_and_writes():
     """The checkpoint keeps a buffer's written rows only; loaded back (padded to its capacity) it samples what
     the original samples and the next episode lands where the original's does."""

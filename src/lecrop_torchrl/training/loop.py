@@ -75,7 +75,8 @@ class TrainingDiverged(RuntimeError):
 
 @torch.no_grad()
 def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMpc2Agent | None = None,
-                  discount: float = 0.99, return_tolerance: float = 0.05) -> dict[str, Any]:
+                  discount: float = 0.99, return_tolerance: float = 0.05, keep_steps: bool = False,
+                  info_keys: tuple[str, ...] = ()) -> dict[str, Any]:
     """The first episode of each env of a batched ``env`` (deterministic planner).
 
     Returns ``returns``, ``lengths``, ``terminated`` (lists, one entry per env) and, with ``agent``, the value
@@ -90,12 +91,19 @@ def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMp
     bootstraps through a cut, so near one the sum of the rewards left before it is not what Q estimates: a
     perfect Q of a row driven to the limit stays flat while that sum falls to one reward, and counting those
     steps drags the correlation to about zero whatever Q knows (``return_tolerance=1`` counts every step).
+
+    ``keep_steps`` (with ``agent``) adds ``steps``: one row per step of those episodes, as tensors ``latent``
+    ``h(o)``, ``action``, ``q``, ``ret`` (the discounted return that followed), ``known``, ``ended`` (the step that ended its episode by a
+    termination), ``episode`` (the env's index) and each of ``info_keys`` (``("info", key)`` of the observation
+    acted on, e.g. crop_row's ground-truth ``offset``), for probes that read the value from other inputs
+    (:mod:`~lecrop_torchrl.training.value_probe`).
     """
     n = env.batch_size[0] if env.batch_size else 1
     returns, lengths = torch.zeros(n), torch.zeros(n)
     terminated = torch.zeros(n, dtype=torch.bool)
     running = torch.ones(n, dtype=torch.bool)
     steps: list[tuple[torch.Tensor, ...]] = []  # (running, reward, ended, terminated, q, p_end) per step
+    kept: list[dict[str, torch.Tensor]] = []  # keep_steps: latent, action and info of each step
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         for _ in range(max_steps):
@@ -108,6 +116,9 @@ def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMp
                 if agent.termination is not None:
                     z_next = agent.world_model.dynamics.module(torch.cat([z, a], -1))
                     p_end = torch.sigmoid(agent.termination.module(z_next)).reshape(n)
+                if keep_steps:
+                    kept.append({"latent": z, "action": a,
+                                 **{k: td["info", k].reshape(n, -1).float() for k in info_keys}})
             td, td_next = env.step_and_maybe_reset(td)
             reward = td["next", "reward"].reshape(n)
             term = td["next", "terminated"].reshape(n) & running
@@ -133,6 +144,11 @@ def episode_stats(env: EnvBase, policy: Callable, *, max_steps: int, agent: TdMp
         qs.append(q[alive]), rets.append(ret[alive]), ends.append(term[alive]), ps.append(p_end[alive])
         known.append((left <= return_tolerance)[alive])
     q, ret, end, p, known = torch.cat(qs), torch.cat(rets), torch.cat(ends), torch.cat(ps), torch.cat(known)
+    if keep_steps:  # the rows in the order of q and ret above: the steps backwards, the envs in order per step
+        rows = [(step_rows, alive) for step_rows, (alive, *_) in zip(reversed(kept), reversed(steps), strict=True)]
+        out["steps"] = {k: torch.cat([r[k][alive] for r, alive in rows]) for k in kept[0]} if kept else {}
+        out["steps"].update(q=q, ret=ret, known=known, ended=end,
+                            episode=torch.cat([torch.arange(n)[alive] for _, alive in rows]))
     q_k, ret_k = q[known], ret[known]
     ok = q_k.numel() > 2 and float(q_k.std()) > 1e-9 and float(ret_k.std()) > 1e-9
     out["q_return_corr"] = float(torch.corrcoef(torch.stack([q_k, ret_k]))[0, 1]) if ok else float("nan")

@@ -24,7 +24,7 @@ from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.provenance import provenance
 from lecrop_torchrl.training import episode_stats
 from lecrop_torchrl.training.envs import env_factory, eval_env_factory, make_eval_env
-from lecrop_torchrl.training.value_probe import probe_value
+from lecrop_torchrl.training.value_probe import probe_value, state_blind_q
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint, read_checkpoint
 
 
@@ -43,7 +43,7 @@ def probe(cfg: DictConfig) -> dict:
     planner = BatchedTdMpc2Planner(agent, expose_plan=False)
     env = make_eval_env(eval_env_factory(train_cfg, env_factory(train_cfg)), batch, int(cfg.seed),
                         planner.make_tensordict_primer)
-    rounds, parts, lengths, collided = -(-episodes // batch), [], [], 0
+    rounds, parts, lengths, ended, returns = -(-episodes // batch), [], [], [], []
     try:
         for r in tqdm(range(rounds), desc="probe_value episodes", unit="round", dynamic_ncols=True):
             torch.manual_seed(int(cfg.seed) + r)
@@ -54,11 +54,13 @@ def probe(cfg: DictConfig) -> dict:
             steps = stats["steps"]
             steps["episode"] = steps["episode"] + r * batch
             parts.append(steps)
-            lengths += stats["lengths"]
-            collided += sum(stats["terminated"])
+            lengths += [int(n) for n in stats["lengths"]]
+            ended += [bool(t) for t in stats["terminated"]]
+            returns += stats["returns"]
     finally:
         env.close()
     steps = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+    collided = sum(ended)
     print(f"{len(lengths)} episodes ({collided} ended by a collision, mean length {sum(lengths) / len(lengths):.0f})")
     try:
         scores = probe_value(steps, list(cfg.features))
@@ -71,9 +73,15 @@ def probe(cfg: DictConfig) -> dict:
           f"{scores['return']['mean']:.2f}, spread {scores['return']['spread_5_95']:.2f}")
     for name in cfg.features:
         print(f"  ridge readout of {name:<14} held-out corr {scores[name]['corr']:.3f} (alpha {scores[name]['alpha']:g})")
+    a = agent.cfg
+    blind = state_blind_q(lengths, ended, sum(returns) / sum(lengths), horizon=a.horizon, rho=a.rho, discount=a.discount)
+    scores["state_blind_q"] = blind
+    print(f"  a Q blind to the state, trained on episodes like these, settles at {blind['slices']:.2f} under TD-MPC2's "
+          f"slices ({blind['uniform']:.2f} with every transition weighed once, {blind['no_termination']:.2f} with no "
+          "termination)")
     if cfg.out:
         record = {"checkpoint": path, "episodes_driven": len(lengths), "collided": int(collided),
-                  "lengths": lengths, **scores,
+                  "lengths": lengths, "ended_by_termination": ended, "returns": returns, **scores,
                   "provenance": provenance(OmegaConf.to_container(cfg, resolve=True), seeds=int(cfg.seed))}
         print(f"wrote {write_json_atomic(record, Path(cfg.out))}")
     return scores

@@ -667,3 +667,27 @@ def test_the_crop_row_buffer_remade_from_its_episode_log_is_the_collected_one(tm
     regenerate(log, run.factory(run.seed), EpisodeWriter(again))
     n = len(summary["buffer"])
     _assert_equal(summary["buffer"].storage._storage[:n].to_dict(), again.storage._storage[:n].to_dict())
+
+
+def test_the_level_of_a_state_blind_q_under_slices_and_under_uniform_weighting():
+    """Known answers: an episode of 5 transitions in slices of 3 with rho 0.5 weighs [1, 1.5, 1.75, 0.75, 0.25]
+    over its 3 slices (its last transition only ever a slice's last); without terminations every weighting gives
+    r / (1 - gamma); a short terminated episode counts as much as a long one under slices (episodes are drawn
+    uniformly), a long one less than under uniform weighting."""
+    import numpy as np
+
+    from lecrop_torchrl.training.value_probe import slice_weights, state_blind_q
+
+    assert np.allclose(slice_weights(5, 3, 0.5) * 3, [1, 1.5, 1.75, 0.75, 0.25])
+    assert not slice_weights(2, 3, 0.5).any()
+    kw = dict(horizon=3, rho=0.5, discount=0.99)
+    none = state_blind_q([100, 50], [False, False], 0.5, **kw)
+    assert none["uniform"] == pytest.approx(50.0) and none["slices"] == pytest.approx(50.0)
+    long_end = state_blind_q([100, 50], [True, False], 0.5, **kw)
+    assert long_end["terminal_share_uniform"] == pytest.approx(1 / 150)
+    assert long_end["terminal_share_slices"] == pytest.approx(0.25 / 98 / (2 * 1.75))
+    assert long_end["uniform"] < long_end["slices"] < long_end["no_termination"]
+    short_end = state_blind_q([100, 5], [False, True], 0.5, **kw)
+    assert short_end["terminal_share_slices"] == pytest.approx(0.25 / 3 / (2 * 1.75))
+    with pytest.raises(ValueError, match="terminated flags"):
+        state_blind_q([100, 50], [True], 0.5, **kw)

@@ -311,3 +311,53 @@ def test_episodic_termination_head_learns_which_transitions_end(pos_weight):
     # the head is part of the model optimiser and of checkpoints
     assert any(p is agent.termination.module[0].weight for g in learner.optim_model.param_groups for p in g["params"])
     assert any(k.startswith("termination.") for k in agent.state_dict())
+
+
+def test_the_terminal_value_term_is_the_stock_value_term_over_the_terminal_transitions():
+    """Known answer: where every transition is terminal, the TD target is the reward alone and the extra term
+    equals the stock value term; where none is, it is zero. With weight 30, a Q fitted on a batch with a few
+    terminal transitions comes nearer to their reward than with TD-MPC2's weight 1."""
+    from lecrop_torchrl.world_model.loss import EpisodicTdMpc2Loss
+
+    torch.manual_seed(0)
+    agent = tiny_agent(value_terminal_weight=30.0)
+    learner = TdMpc2Learner(agent)
+    batch = random_batch(agent)
+    ended = batch.clone()
+    ended["next", "terminated"] = torch.ones_like(ended["next", "terminated"])
+    _, meta = learner.loss.model_loss(ended)
+    assert torch.allclose(meta["loss_value_terminal"], meta["loss_value"], rtol=1e-5), meta
+    _, meta = learner.loss.model_loss(batch)
+    assert float(meta["loss_value_terminal"]) == 0.0
+    assert "loss_value_terminal" not in TdMpc2Learner(tiny_agent()).update(random_batch(tiny_agent()))
+    with pytest.raises(ValueError, match="value_terminal_weight"):
+        EpisodicTdMpc2Loss(agent.world_model, agent.policy_prior, agent.q_ensemble, value_terminal_weight=0.5)
+
+    def terminal_error(weight):  # |Q - r| on the terminal transitions after fitting the batch
+        torch.manual_seed(0)
+        agent = tiny_agent(value_terminal_weight=weight)
+        learner = TdMpc2Learner(agent)
+        batch = random_batch(agent, B=64)
+        batch["next", "reward"] = torch.full_like(batch["next", "reward"], 0.5)
+        batch["next", "terminated"][:8, 0] = True  # at the slice's first step, where Q sees z = h(o) itself
+        batch["next", "reward"][:8, 0] = -5.0
+        for _ in range(150):
+            learner.update(batch)
+        with torch.no_grad():
+            z = agent.encoder(batch["observation"][:8, 0])
+            q = agent.q_ensemble.reduce_values(z, batch["action"][:8, 0], reduction="avg")
+        return float((q + 5.0).abs().mean())
+
+    plain, weighted = terminal_error(1.0), terminal_error(30.0)
+    assert weighted < 0.8 * plain, (plain, weighted)  # measured: 3.59 against 5.11
+
+
+def test_a_checkpoint_from_before_a_new_agent_field_loads_at_its_default(tmp_path):
+    agent = tiny_agent()
+    path = save_checkpoint(tmp_path / "ck.pt", agent)
+    payload = torch.load(path, weights_only=False)
+    del payload["signature"]["agent"]["value_terminal_weight"]
+    torch.save(payload, path)
+    load_checkpoint(path, tiny_agent())
+    with pytest.raises(CheckpointError, match="value_terminal_weight"):
+        load_checkpoint(path, tiny_agent(value_terminal_weight=30.0))

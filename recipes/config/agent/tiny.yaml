@@ -22,3 +22,4 @@ planner_mode: full
 episodic: false
 termination_coef: 1.0
 termination_pos_weight: 1.0
+value_terminal_weight: 1.0     # weight of the terminal transitions in the value loss (1: TD-MPC2's)

@@ -15,6 +15,12 @@ own episodes (its deterministic planner, :func:`~.loop.episode_stats` with ``kee
 Each readout is fitted on the other episodes' steps whose return is known and scored on the held-out third's, so a
 readout's correlation is a lower bound on what its input holds; where no readout reaches 0.5, not even with the
 true pose, the goal asks for more than one frame and one action tell.
+
+:func:`state_blind_q` is the level at which a ``Q`` that tells no state from another settles under TD learning,
+given how often the loss sees a terminal transition: under uniform weighting of the transitions, and under the
+weighting TD-MPC2's slices give them (:func:`slice_weights`: an episode's last transition is only ever the last
+of a slice, and ``rho`` weighs that position least). A measured ``Q`` that is flat at the second level has learned
+the average of its targets and nothing of the states.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import torch
 
 from lecrop_torchrl.training.termination_probe import held_out
 
-__all__ = ["FEATURES", "features", "probe_value", "ridge_readout"]
+__all__ = ["FEATURES", "features", "probe_value", "ridge_readout", "slice_weights", "state_blind_q"]
 
 #: the inputs a readout can be fitted on (see the module's docstring)
 FEATURES = ("latent_action", "pose", "latent_pose")
@@ -119,3 +125,44 @@ def probe_value(steps: dict[str, torch.Tensor], names: list[str] | tuple[str, ..
     for name in names:
         out[name] = ridge_readout(features(steps, name), y, episode, train, test)
     return out
+
+
+def slice_weights(length: int, horizon: int, rho: float) -> np.ndarray:
+    """The weight of each transition of an episode of ``length`` transitions in TD-MPC2's value loss, per slice
+    drawn from it: slices of ``horizon`` transitions start uniformly at the ``length - horizon + 1`` positions that
+    fit (``SliceSampler(strict_length=True)``), and position ``t`` of a slice weighs ``rho ** t``. Zero for an
+    episode shorter than a slice (never drawn)."""
+    w = np.zeros(length)
+    if length < horizon:
+        return w
+    for t in range(horizon):
+        w[t:length - horizon + 1 + t] += rho**t
+    return w / (length - horizon + 1)
+
+
+def state_blind_q(lengths: list[int] | np.ndarray, terminated: list[bool] | np.ndarray, mean_reward: float, *,
+                  horizon: int, rho: float, discount: float) -> dict[str, float]:
+    """The fixed point ``Q = r̄ + γ (1 - f) Q`` of a ``Q`` that tells no state apart, where ``f`` is the weight of
+    the terminal transitions among all in the loss: ``uniform`` (each transition once), ``slices`` (TorchRL's
+    ``SliceSampler`` draws an episode uniformly, then a slice in it: :func:`slice_weights` per episode), and
+    ``no_termination`` (``r̄ / (1 - γ)``).
+
+    Args:
+        lengths: the transitions of each episode.
+        terminated: whether each episode ended by a termination (its last transition terminal).
+        mean_reward: the mean reward per transition.
+    """
+    lengths, terminated = np.asarray(lengths, dtype=int), np.asarray(terminated, dtype=bool)
+    if lengths.shape != terminated.shape:
+        raise ValueError(f"{len(lengths)} episode lengths but {len(terminated)} terminated flags")
+    weights = [slice_weights(int(n), horizon, rho) for n in lengths]
+    total = float(sum(w.sum() for w in weights))
+    f_slices = float(sum(w[-1] for w, end in zip(weights, terminated, strict=True) if end and len(w))) / total \
+        if total else 0.0
+    f_uniform = float(terminated.sum()) / float(lengths.sum()) if lengths.sum() else 0.0
+
+    def level(f: float) -> float:
+        return float(mean_reward / (1.0 - discount * (1.0 - f)))
+
+    return {"uniform": level(f_uniform), "slices": level(f_slices), "no_termination": level(0.0),
+            "terminal_share_uniform": f_uniform, "terminal_share_slices": f_slices}

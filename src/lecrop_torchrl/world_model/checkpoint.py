@@ -74,6 +74,16 @@ def _diff(expected: Any, found: Any, prefix: str = "") -> list[str]:
     return [] if expected == found else [f"{prefix[:-1]}: checkpoint has {found!r}, agent has {expected!r}"]
 
 
+def _with_defaults(signature: dict[str, Any], *, where: str) -> dict[str, Any]:
+    """``signature`` with the agent config fields it predates at their defaults (a field added later keeps the
+    earlier behaviour at its default, so a checkpoint from before it still matches an agent that leaves it there)."""
+    from .config import AgentConfig
+
+    if not isinstance(signature.get("agent"), dict):
+        return signature
+    return {**signature, "agent": AgentConfig.from_dict(signature["agent"], where=where).to_dict()}
+
+
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     """Load and format-check a checkpoint file (no agent needed)."""
     path = Path(path)
@@ -107,7 +117,7 @@ def load_checkpoint(
             (observation/action size or any agent config field), naming what differs.
     """
     payload = read_checkpoint(path)
-    diffs = _diff(agent.signature(), payload["signature"])
+    diffs = _diff(agent.signature(), _with_defaults(payload["signature"], where=f"checkpoint {path}"))
     if diffs:
         raise CheckpointError(f"checkpoint {path} does not match this agent: " + "; ".join(diffs))
     try:

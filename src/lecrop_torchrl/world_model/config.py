@@ -58,6 +58,9 @@ class AgentConfig:
     termination_coef: float = 1.0
     #: weight of the (rare) terminal transitions in the termination BCE (1: TD-MPC2's plain BCE)
     termination_pos_weight: float = 1.0
+    #: weight of the terminal transitions in the value loss (1: TD-MPC2's); their TD target is the reward alone,
+    #: and in a buffer of slices they are so rare that a Q blind to them costs the loss almost nothing
+    value_terminal_weight: float = 1.0
     entropy_coef: float = 1e-4
     buffer_size: int = 1_000_000
     seed_steps: int = 5500

@@ -63,6 +63,7 @@ class TdMpc2Learner:
             termination=agent.termination,
             termination_coef=cfg.termination_coef,
             termination_pos_weight=cfg.termination_pos_weight,
+            value_terminal_weight=cfg.value_terminal_weight,
         )
         # fused Adam (one kernel per parameter instead of torch's default multi-tensor passes): the same
         # update up to float rounding, several times faster on the `paper` model's 7.8 M parameters
@@ -134,7 +135,7 @@ class TdMpc2Learner:
         _step(self.optim_actor)
         self.agent.q_ensemble.soft_update_target(cfg.tau)
         self.num_updates += 1
-        extra = {"loss_termination": float(meta["loss_termination"])} if "loss_termination" in meta.keys() else {}
+        extra = {k: float(meta[k]) for k in ("loss_termination", "loss_value_terminal") if k in meta.keys()}
         return {
             **extra,
             "loss_total": float(model_loss.detach()),

@@ -2,7 +2,8 @@
 
     python recipes/probe_value.py checkpoint=outputs/train_agent/<run>/best.pt out=<file>.json
 
-Drives ``episodes`` of the checkpoint's own training world (its config's evaluation world and heatmaps) with its
+Drives ``episodes`` of the checkpoint's own training world (its config's evaluation world and heatmaps, with
+``overrides``' scenario fields on top, e.g. perturbed starts so that the episodes hold failures) with its
 deterministic planner and scores, on the held-out third of the episodes' steps whose discounted return is known,
 the Pearson correlation with that return of the agent's ``Q(h(o), a)`` and of ridge readouts of ``[h(o), a]``, of
 the ground-truth pose and of both (:mod:`lecrop_torchrl.training.value_probe`).
@@ -36,6 +37,12 @@ def probe(cfg: DictConfig) -> dict:
         raise SystemExit(f"probe_value: {path} does not record a crop_row training config (extra.config.env)")
     if cfg.perception:
         train_cfg["env"]["perception"] = str(cfg.perception)
+    extra = OmegaConf.to_container(cfg.overrides, resolve=True) if cfg.get("overrides") else {}
+    if extra:
+        if not isinstance(extra, dict):
+            raise SystemExit(f"probe_value: overrides={extra!r}: expected a mapping of scenario fields")
+        # the probe's world: the checkpoint's evaluation world with these scenario fields on top
+        train_cfg["eval_overrides"] = {**(train_cfg.get("eval_overrides") or {}), **extra}
     batch, episodes = int(cfg.batch), int(cfg.episodes)
     if batch < 1 or episodes < batch:
         raise SystemExit(f"probe_value: episodes={episodes}, batch={batch}: need episodes >= batch >= 1")

@@ -4,6 +4,8 @@ perception: null            # null: the heatmaps of the checkpoint's own trainin
 episodes: 24                # the agent's own episodes in its training world (deterministic planner), failures included
 batch: 4                    # envs stepped together (one batched planner call per step)
 max_steps: 600              # per episode; a cut episode's steps count only where the discount to the cut is <= 5 %
+overrides: null             # scenario fields on the probe's world, e.g. failure-rich starts:
+                            # 'overrides={start: {lane: center, offset: [-0.2, 0.2], heading: [-25, 25]}}'
 features: [latent_action, pose, latent_pose]   # readouts: [h(o), a] | ground-truth offset and heading | both
 out: null                   # a JSON path for the scores and their provenance
 seed: 30000                 # the episodes' seeds start here (the training loop's evaluations use seed + 10 000)

@@ -25,24 +25,21 @@ from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.provenance import provenance
 from lecrop_torchrl.training import episode_stats
 from lecrop_torchrl.training.envs import env_factory, eval_env_factory, make_eval_env
-from lecrop_torchrl.training.value_probe import probe_value, state_blind_q
+from lecrop_torchrl.training.value_probe import probe_value, probe_world, state_blind_q
 from lecrop_torchrl.world_model.checkpoint import agent_from_checkpoint, read_checkpoint
 
 
 def probe(cfg: DictConfig) -> dict:
     torch.set_num_threads(int(cfg.threads))
     path = str(cfg.checkpoint or AGENT_CHECKPOINT)
-    train_cfg = copy.deepcopy(read_checkpoint(path).get("extra", {}).get("config"))
-    if not train_cfg or train_cfg.get("env", {}).get("name") != "crop_row":
-        raise SystemExit(f"probe_value: {path} does not record a crop_row training config (extra.config.env)")
-    if cfg.perception:
-        train_cfg["env"]["perception"] = str(cfg.perception)
-    extra = OmegaConf.to_container(cfg.overrides, resolve=True) if cfg.get("overrides") else {}
-    if extra:
-        if not isinstance(extra, dict):
-            raise SystemExit(f"probe_value: overrides={extra!r}: expected a mapping of scenario fields")
-        # the probe's world: the checkpoint's evaluation world with these scenario fields on top
-        train_cfg["eval_overrides"] = {**(train_cfg.get("eval_overrides") or {}), **extra}
+    overrides = cfg.get("overrides")
+    if OmegaConf.is_config(overrides):
+        overrides = OmegaConf.to_container(overrides, resolve=True)
+    try:
+        train_cfg = probe_world(copy.deepcopy(read_checkpoint(path).get("extra", {}).get("config")),
+                                perception=cfg.perception, overrides=overrides)
+    except ValueError as err:
+        raise SystemExit(f"probe_value: {path}: {err}") from None
     batch, episodes = int(cfg.batch), int(cfg.episodes)
     if batch < 1 or episodes < batch:
         raise SystemExit(f"probe_value: episodes={episodes}, batch={batch}: need episodes >= batch >= 1")

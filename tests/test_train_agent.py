@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -14,7 +15,7 @@ from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 
 from lecrop_torchrl.planning import BatchedTdMpc2Planner
 from lecrop_torchrl.training import AgentTraining, TrainingDiverged, episode_returns, train_agent
-from lecrop_torchrl.training.envs import eval_env_factory
+from lecrop_torchrl.training.envs import env_factory, eval_env_factory
 from lecrop_torchrl.training.seed_actions import BiasedRandomActionEnv
 from lecrop_torchrl.world_model import AgentConfig, CheckpointError, TdMpc2Agent, load_checkpoint
 
@@ -467,6 +468,34 @@ def test_the_value_probe_scores_a_true_q_and_a_readout_of_what_the_observation_h
     assert abs(noise["q"]["corr"]) < 0.3 and abs(noise["latent_action"]["corr"]) < 0.3, noise
     with pytest.raises(ValueError, match="offset"):
         features(steps, "pose")  # the countdown has no ground-truth pose
+
+
+def test_the_value_probe_world_takes_perturbed_starts_and_names_bad_overrides():
+    """``probe_world`` puts scenario fields on the checkpoint's evaluation world: starts drawn within ±25° reach
+    headings the training world's ±10° never gives; a non-mapping or a non-crop_row config is refused by name."""
+    from lecrop_torchrl.training.value_probe import probe_world
+
+    train = {"env": {"name": "crop_row", "scenario": "tasks/train_cylinders.yaml", "perception": "backbone",
+                     "overrides": {"row_length": 10.0}}, "eval_overrides": {}}
+    wide = {"start": {"lane": "center", "offset": [-0.2, 0.2], "heading": [-25.0, 25.0]}}
+
+    def start_headings(cfg):
+        env, out = eval_env_factory(cfg, env_factory(cfg))(0), []
+        for seed in range(12):
+            env.set_seed(seed)
+            out.append(abs(float(env.reset()["info", "heading_error"])))
+        env.close()
+        return np.degrees(out)
+
+    plain = probe_world(train, perception="analytic")
+    assert plain["env"]["perception"] == "analytic" and train["env"]["perception"] == "backbone"
+    assert start_headings(plain).max() <= 10.5
+    perturbed = start_headings(probe_world(train, perception="analytic", overrides=wide))
+    assert perturbed.max() > 12.0 and perturbed.max() <= 25.5
+    with pytest.raises(ValueError, match="overrides='bad'"):
+        probe_world(train, overrides="bad")
+    with pytest.raises(ValueError, match="crop_row"):
+        probe_world({"env": {"name": "dmc"}})
 
 
 def test_a_compact_buffer_state_loads_back_to_the_same_samples_and_writes():

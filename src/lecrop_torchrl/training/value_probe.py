@@ -32,7 +32,25 @@ import torch
 
 from lecrop_torchrl.training.termination_probe import held_out
 
-__all__ = ["FEATURES", "features", "probe_value", "ridge_readout", "slice_weights", "state_blind_q"]
+__all__ = ["FEATURES", "features", "probe_value", "probe_world", "ridge_readout", "slice_weights", "state_blind_q"]
+
+def probe_world(train_cfg: dict[str, Any], *, perception: str | None = None,
+                overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The training config whose evaluation world the probe drives: the checkpoint's own (``train_cfg``, a
+    ``crop_row`` config as the training loop records it), on ``perception``'s heatmaps if given, with the scenario
+    fields ``overrides`` on top of its ``eval_overrides`` (e.g. perturbed starts, so that every arm of an A/B is
+    probed on failure-rich episodes from the same seeds). Raises ``ValueError`` naming what is wrong."""
+    if not train_cfg or train_cfg.get("env", {}).get("name") != "crop_row":
+        raise ValueError("the checkpoint does not record a crop_row training config (extra.config.env)")
+    cfg = {**train_cfg, "env": dict(train_cfg["env"])}
+    if perception:
+        cfg["env"]["perception"] = str(perception)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ValueError(f"overrides={overrides!r}: expected a mapping of scenario fields")
+    if overrides:
+        cfg["eval_overrides"] = {**(train_cfg.get("eval_overrides") or {}), **overrides}
+    return cfg
+
 
 #: the inputs a readout can be fitted on (see the module's docstring)
 FEATURES = ("latent_action", "pose", "latent_pose")

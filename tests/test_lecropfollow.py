@@ -66,6 +66,7 @@ def test_shipped_agent_manifest_describes_its_weights():
 
 def test_a_shipped_agent_is_verified_when_it_loads(tmp_path):
     """ship_agent writes the weights' sha256 into the manifest; a changed file is refused, naming it."""
+    from lecrop_torchrl.envs.crop_row import dynamics_digest
     from lecrop_torchrl.training.shipping import ship_agent
     from lecrop_torchrl.world_model import AgentConfig, TdMpc2Agent, save_checkpoint
 
@@ -75,9 +76,23 @@ def test_a_shipped_agent_is_verified_when_it_loads(tmp_path):
     run = tmp_path / "run"
     save_checkpoint(run / "checkpoint.pt", agent, None, counters={"agent_step": 7, "updates": 3},
                     extra={"config": {"env": {"perception": "analytic"}}, "evals": [], "wall_s": 1.0})
-    manifest = ship_agent(run, tmp_path / "ship", [])
+    results = ROOT / "docs" / "results" / "lecropfollow_training"
+    value = results / "value_ab_s1" / "w1.json"
+    term = results / "termination" / "seed0_step14051_backbone.json"
+    not_a_probe = tmp_path / "not_a_probe.json"
+    not_a_probe.write_text(json.dumps({"checkpoint": "x.pt"}))
+    with pytest.raises(ValueError, match=r"not_a_probe\.json: neither a probe_value"):
+        ship_agent(run, tmp_path / "refused", [], probes=[value, not_a_probe])
+    assert not (tmp_path / "refused").exists()  # nothing shipped when a probe is refused
+    manifest = ship_agent(run, tmp_path / "ship", [], probes=[value, term])
     shipped = tmp_path / "ship" / "agent.pt"
     assert manifest["sha256"] == sha256_file(shipped) and manifest["env_steps"] == 7
+    assert manifest["robot_dynamics"] == dynamics_digest()
+    v, t = manifest["probes"]
+    rec_v, rec_t = json.loads(value.read_text()), json.loads(term.read_text())
+    assert v["kind"] == "value" and v["corr_q_return_held_out"] == rec_v["q"]["corr"]
+    assert v["collided"] == rec_v["collided"] == 14 and v["checkpoint"] == rec_v["checkpoint"]
+    assert t["kind"] == "termination" and t["recall_at_fp_budget"] == rec_t["agent_head"]["recall_at_fp_budget"]
     assert agent_from_checkpoint(shipped).num_parameters() == agent.num_parameters()
     blob = bytearray(shipped.read_bytes())
     blob[len(blob) // 2] ^= 0xFF
